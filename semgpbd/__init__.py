@@ -1,0 +1,72 @@
+"""semgpbd — neuromuscular robot programming by demonstration.
+
+Lab scripts choose devices by role name from config, never by import::
+
+    import semgpbd
+    with semgpbd.open_device("emg") as emg:
+        emg.start()
+        chunk = emg.read(timeout=1.0)
+"""
+
+from __future__ import annotations
+
+import inspect
+import os
+from typing import Any
+
+from semgpbd.clock import Clock, MonotonicClock, SimClock
+from semgpbd.config import Config, check_options, default_config, load_config
+from semgpbd.errors import (BackendNotFoundError, BackendUnavailableError, CalibrationError,
+                            ConfigError, DeviceError, DeviceFaultError, DeviceTimeoutError,
+                            NotConnectedError, ProgramFormatError, ProtocolError, SafetyStop,
+                            SemgpbdError)
+from semgpbd.hookspecs import hookimpl
+from semgpbd.registry import get_registry
+
+__version__ = "0.1.0"
+
+__all__ = ["open_device", "create_device", "load_config", "default_config", "Config", "hookimpl",
+           "Clock", "MonotonicClock", "SimClock", "get_registry", "SemgpbdError", "ConfigError",
+           "BackendNotFoundError", "BackendUnavailableError", "DeviceError", "NotConnectedError",
+           "DeviceTimeoutError", "ProtocolError", "DeviceFaultError", "CalibrationError",
+           "ProgramFormatError", "SafetyStop", "__version__"]
+
+
+def _resolve_config(config: Config | str | os.PathLike | None) -> Config:
+    if isinstance(config, Config):
+        return config
+    return load_config(config)
+
+
+def create_device(role: str, config: Config | str | os.PathLike | None = None, *,
+                  clock: Clock | None = None, registry=None, **options: Any):
+    """Build (but do not open) the device configured for ``role``.
+
+    ``options`` override the role's ``[devices.ROLE.options]``.
+    """
+    from semgpbd.drivers import INTERFACES
+
+    cfg = _resolve_config(config)
+    kind, backend, opts = cfg.device(role)
+    opts.update(options)
+    if kind not in INTERFACES:
+        raise ConfigError(f"devices.{role}.kind = {kind!r} in {cfg.path or '<embedded default>'} "
+                          f"is not a device kind; use one of {sorted(INTERFACES)}",
+                          key=f"devices.{role}.kind", path=cfg.path)
+    reg = registry if registry is not None else get_registry()
+    cls = reg.load(kind, backend)
+    if not (isinstance(cls, type) and issubclass(cls, INTERFACES[kind])):
+        raise BackendUnavailableError(f"backend {kind}/{backend} ({cls!r}) does not implement "
+                                      f"{INTERFACES[kind].__name__}")
+    check_options(cls, opts, f"devices.{role}.options", cfg.path)
+    if "clock" in inspect.signature(cls.__init__).parameters and clock is not None:
+        opts["clock"] = clock
+    return cls(**opts)
+
+
+def open_device(role: str, config: Config | str | os.PathLike | None = None, *,
+                clock: Clock | None = None, **options: Any):
+    """Create and open the device configured for ``role`` (use it as a context manager)."""
+    dev = create_device(role, config, clock=clock, **options)
+    dev.open()
+    return dev

@@ -1,0 +1,45 @@
+"""ForceSensor: a 6-axis force/torque sensor (kind ``force``)."""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from semgpbd.drivers.device import Device, check_finite
+
+__all__ = ["Wrench", "ForceSensor"]
+
+
+@dataclass(frozen=True)
+class Wrench:
+    """Force (N) and torque (N·m) in the sensor frame at time ``t`` (s)."""
+
+    t: float
+    force: np.ndarray
+    torque: np.ndarray
+
+
+class ForceSensor(Device):
+    """``read`` returns the tared wrench; ``tare`` zeroes the current load."""
+
+    kind = "force"
+
+    def read(self, timeout: float = 0.1) -> Wrench:
+        """Latest wrench; waits at most ``timeout`` s."""
+        self._require_open()
+        w = self._read(check_finite("timeout", timeout, 0.0))
+        self._note_samples(1, w.t)
+        return w
+
+    def tare(self, timeout: float = 1.0) -> None:
+        """Take the current load as zero."""
+        self._require_open()
+        self._tare(check_finite("timeout", timeout, 0.0))
+
+    @abstractmethod
+    def _read(self, timeout: float) -> Wrench: ...
+
+    @abstractmethod
+    def _tare(self, timeout: float) -> None: ...

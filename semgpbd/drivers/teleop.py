@@ -1,0 +1,36 @@
+"""TeleopInput: a 6-axis input such as a SpaceMouse (kind ``teleop``)."""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from semgpbd.drivers.device import Device, check_finite
+
+__all__ = ["TeleopSample", "TeleopInput"]
+
+
+@dataclass(frozen=True)
+class TeleopSample:
+    """Twist command: linear (m/s) and angular (rad/s) velocity, pressed buttons, time (s)."""
+
+    t: float
+    linear: np.ndarray
+    angular: np.ndarray
+    buttons: frozenset[int]
+
+
+class TeleopInput(Device):
+    kind = "teleop"
+
+    def read(self, timeout: float = 0.1) -> TeleopSample:
+        """Latest twist and buttons; waits at most ``timeout`` s."""
+        self._require_open()
+        s = self._read(check_finite("timeout", timeout, 0.0))
+        self._note_samples(1, s.t)
+        return s
+
+    @abstractmethod
+    def _read(self, timeout: float) -> TeleopSample: ...

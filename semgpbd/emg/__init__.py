@@ -1,0 +1,1 @@
+"""The pure sEMG core: streaming filters, calibration (NMF), online estimation."""

@@ -1,0 +1,35 @@
+"""pluggy hook specifications of semgpbd (project name ``"semgpbd"``).
+
+A plugin is a module (or object) with functions marked ``@semgpbd.hookimpl``. Bundled
+plugins are declared under the entry-point group ``semgpbd`` in ``pyproject.toml`` exactly
+like third-party ones; ``SEMGPBD_DISABLE_PLUGINS=1`` switches entry-point loading off (or a
+comma-separated list of plugin names switches those off).
+"""
+
+from __future__ import annotations
+
+import pluggy
+
+PROJECT = "semgpbd"
+
+hookspec = pluggy.HookspecMarker(PROJECT)
+hookimpl = pluggy.HookimplMarker(PROJECT)
+
+
+@hookspec
+def semgpbd_register_backends(registry) -> None:  # type: ignore[empty-body]
+    """Register device backends: call ``registry.add(kind, name, "module:Class", ...)``.
+
+    Keep the target a string so heavy optional packages (bleak, pybullet, python-can) are
+    imported only when that backend is opened.
+
+    .. versionadded:: 0.1
+    """
+
+
+@hookspec
+def semgpbd_config_defaults() -> dict | None:  # type: ignore[empty-body]
+    """Return extra default settings merged under ``[plugins.<name>]`` (or None).
+
+    .. versionadded:: 0.1
+    """

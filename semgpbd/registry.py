@@ -1,0 +1,167 @@
+"""Backend registry and plugin manager.
+
+Backends are named ``kind/name`` (``emg/sim``, ``gripper/wsg50``) and registered as lazy
+``"module:Class"`` strings (the python-can ``BACKENDS`` pattern, merged in via pluggy like
+tox's ``tox_register_tox_env``). Importing the class happens in :meth:`BackendRegistry.load`;
+a missing optional package there becomes :class:`BackendUnavailableError` naming it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+import threading
+from dataclasses import dataclass, field
+
+import pluggy
+
+from semgpbd import hookspecs
+from semgpbd.errors import BackendNotFoundError, BackendUnavailableError
+
+__all__ = ["KINDS", "BackendSpec", "BackendRegistry", "make_plugin_manager", "get_registry"]
+
+#: Device kinds and the interface each one implements (see semgpbd.drivers).
+KINDS: dict[str, str] = {
+    "emg": "EmgSource",
+    "vibrotactile": "Vibrotactile",
+    "gripper": "Gripper",
+    "arm": "RobotArm",
+    "hand": "RobotHand",
+    "force": "ForceSensor",
+    "teleop": "TeleopInput",
+}
+
+
+@dataclass(frozen=True)
+class BackendSpec:
+    """One registered backend: where its class lives and what it needs."""
+
+    kind: str
+    name: str
+    target: str  # "package.module:ClassName"
+    plugin: str
+    requires: tuple[str, ...] = ()  # importable module names it needs, e.g. ("bleak",)
+    description: str = ""
+
+    @property
+    def full_name(self) -> str:
+        return f"{self.kind}/{self.name}"
+
+    def availability(self) -> tuple[bool, str]:
+        """(available, reason): checks the required modules without importing them."""
+        for mod in self.requires:
+            if importlib.util.find_spec(mod) is None:
+                return False, f"needs the Python package providing '{mod}' (pip install {mod})"
+        module = self.target.partition(":")[0]
+        try:
+            if importlib.util.find_spec(module) is None:
+                return False, f"module {module!r} not found"
+        except ModuleNotFoundError as exc:
+            return False, f"module {module!r} not found ({exc})"
+        return True, ""
+
+
+@dataclass
+class BackendRegistry:
+    """All backends by ``(kind, name)``. Filled by the ``semgpbd_register_backends`` hook."""
+
+    _specs: dict[tuple[str, str], BackendSpec] = field(default_factory=dict)
+    _current_plugin: str = "<direct>"
+
+    def add(self, kind: str, name: str, target: str, *, requires: tuple[str, ...] | list[str] = (),
+            description: str = "") -> None:
+        """Register ``kind/name`` implemented by ``target`` ("module:Class")."""
+        if kind not in KINDS:
+            raise ValueError(f"unknown device kind {kind!r}; expected one of {sorted(KINDS)}")
+        if ":" not in target:
+            raise ValueError(f"backend target must be 'module:Class', got {target!r}")
+        key = (kind, name)
+        if key in self._specs and self._specs[key].target != target:
+            raise ValueError(
+                f"backend {kind}/{name} registered twice: {self._specs[key].target} "
+                f"(plugin {self._specs[key].plugin}) and {target} (plugin {self._current_plugin})")
+        self._specs[key] = BackendSpec(kind, name, target, self._current_plugin, tuple(requires),
+                                       description)
+
+    def specs(self, kind: str | None = None) -> list[BackendSpec]:
+        """Registered backends (of one kind), sorted by full name."""
+        return sorted((s for s in self._specs.values() if kind is None or s.kind == kind),
+                      key=lambda s: s.full_name)
+
+    def get(self, kind: str, name: str) -> BackendSpec:
+        try:
+            return self._specs[(kind, name)]
+        except KeyError:
+            known = [s.name for s in self.specs(kind)]
+            raise BackendNotFoundError(
+                f"no backend '{kind}/{name}' is registered; {kind} backends are: "
+                f"{', '.join(known) or '(none)'}. Install the plugin that provides it or fix "
+                f"the backend name in the config.") from None
+
+    def load(self, kind: str, name: str) -> type:
+        """Import and return the backend class; missing packages → BackendUnavailableError."""
+        spec = self.get(kind, name)
+        for mod in spec.requires:
+            if importlib.util.find_spec(mod) is None:
+                raise BackendUnavailableError(
+                    f"backend {spec.full_name} needs the Python package '{mod}', which is not "
+                    f"installed; pip install {mod}", package=mod)
+        module_name, _, attr = spec.target.partition(":")
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            missing = exc.name or module_name
+            raise BackendUnavailableError(
+                f"backend {spec.full_name} cannot be imported: module '{missing}' is missing; "
+                f"pip install {missing.split('.')[0]}", package=missing.split(".")[0]) from exc
+        try:
+            return getattr(module, attr)
+        except AttributeError:
+            raise BackendUnavailableError(
+                f"backend {spec.full_name}: module {module_name!r} has no {attr!r} "
+                f"(plugin {spec.plugin} is broken or outdated)") from None
+
+
+def make_plugin_manager(*, load_entrypoints: bool = True, plugins: tuple = ()) -> pluggy.PluginManager:
+    """A fresh plugin manager with semgpbd's hookspecs; loads the ``semgpbd`` entry points.
+
+    ``SEMGPBD_DISABLE_PLUGINS`` = ``1``/``all`` skips entry points; a comma list skips those names.
+    """
+    pm = pluggy.PluginManager(hookspecs.PROJECT)
+    pm.add_hookspecs(hookspecs)
+    for p in plugins:
+        pm.register(p)
+    if load_entrypoints:
+        disabled = os.environ.get("SEMGPBD_DISABLE_PLUGINS", "").strip()
+        if disabled.lower() in ("1", "all", "true", "yes"):
+            pass
+        else:
+            for name in filter(None, (x.strip() for x in disabled.split(","))):
+                pm.set_blocked(name)
+            pm.load_setuptools_entrypoints(hookspecs.PROJECT)
+    pm.check_pending()
+    return pm
+
+
+def build_registry(pm: pluggy.PluginManager) -> BackendRegistry:
+    """Ask every registered plugin for its backends."""
+    reg = BackendRegistry()
+    for impl in pm.hook.semgpbd_register_backends.get_hookimpls():
+        reg._current_plugin = impl.plugin_name
+        impl.function(registry=reg)
+    reg._current_plugin = "<direct>"
+    return reg
+
+
+_lock = threading.Lock()
+_registry: BackendRegistry | None = None
+
+
+def get_registry(*, refresh: bool = False) -> BackendRegistry:
+    """The process-wide registry built from the installed plugins (cached)."""
+    global _registry
+    with _lock:
+        if _registry is None or refresh:
+            _registry = build_registry(make_plugin_manager())
+        return _registry
