@@ -1,0 +1,1 @@
+"""Performance harness; ``semgpbd bench`` runs :func:`benchmarks.suite.run_all`."""

@@ -1,0 +1,17 @@
+"""All benchmarks ``semgpbd bench`` runs, merged into one JSON document."""
+
+from __future__ import annotations
+
+import os
+import platform
+
+from benchmarks.emg_bench import bench_emg
+
+__all__ = ["run_all"]
+
+
+def run_all(*, quick: bool = False, seed: int = 0, progress=None) -> dict:
+    out: dict = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
+                             "platform": platform.platform()}}
+    out.update(bench_emg(repeats=1000 if quick else 8000, seed=seed, progress=progress))
+    return out

@@ -1,0 +1,300 @@
+"""The ``semgpbd`` command line.
+
+Every command takes ``--config FILE``, ``--profile NAME``, ``--set KEY=VALUE`` (a dotted
+config key and a TOML value, repeatable) and ``--json`` (one JSON document on stdout; human
+text otherwise). Progress goes to stderr, so ``--json`` output can be piped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import sys
+import tomllib
+from pathlib import Path
+from typing import Any, Callable
+
+from semgpbd.config import Config, load_config
+from semgpbd.errors import SemgpbdError
+
+DEFAULT_CALIBRATION = "semgpbd-calibration.json"
+
+
+# -- shared plumbing ----------------------------------------------------------------------
+def _parse_set(items: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise SemgpbdError(f"--set needs KEY=VALUE (e.g. emg.mains_hz=60), got {item!r}")
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw  # a bare word is a string
+        node = out
+        parts = key.strip().split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return out
+
+
+def _config(args) -> Config:
+    cfg = load_config(args.config, args.profile)
+    if args.set:
+        cfg = cfg.with_overrides(_parse_set(args.set))
+    return cfg
+
+
+def _progress(args) -> Callable[[str], None]:
+    if getattr(args, "quiet", False):
+        return lambda _m: None
+    return lambda m: print(f"semgpbd: {m}", file=sys.stderr, flush=True)
+
+
+def _emit(args, doc: dict[str, Any], human: Callable[[], None]) -> None:
+    if args.json:
+        print(json.dumps(doc, indent=2, default=str))
+    else:
+        human()
+
+
+def _now_iso() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+# -- commands -------------------------------------------------------------------------------
+def cmd_devices(args) -> int:
+    from semgpbd.registry import get_registry
+
+    cfg = _config(args)
+    reg = get_registry()
+    rows = []
+    for spec in reg.specs():
+        ok, why = spec.availability()
+        rows.append({"kind": spec.kind, "name": spec.name, "backend": spec.full_name,
+                     "plugin": spec.plugin, "available": ok, "reason": why,
+                     "description": spec.description})
+    roles = []
+    for role in cfg.roles():
+        kind, backend, options = cfg.device(role)
+        roles.append({"role": role, "kind": kind, "backend": backend, "options": options})
+
+    def human():
+        print(f"{'backend':<24} {'plugin':<10} {'available':<10} description")
+        for r in rows:
+            avail = "yes" if r["available"] else f"no: {r['reason']}"
+            print(f"{r['backend']:<24} {r['plugin']:<10} {avail:<10} {r['description']}")
+        print(f"\nconfigured roles ({cfg.path or 'embedded default'}"
+              f"{', profile ' + cfg.profile if cfg.profile else ''}):")
+        for r in roles:
+            print(f"  {r['role']:<14} {r['kind']}/{r['backend']}")
+
+    _emit(args, {"backends": rows, "roles": roles, "config": cfg.path, "profile": cfg.profile}, human)
+    return 0
+
+
+def _is_scripted(emg) -> bool:
+    return callable(getattr(emg, "follow_protocol", None))
+
+
+def cmd_calibrate(args) -> int:
+    import semgpbd
+    from semgpbd.clock import MonotonicClock
+    from semgpbd.emg.calibration import CalibrationSettings
+    from semgpbd.emg.notch_highpass_rms import FilterSpec
+    from semgpbd.emg.protocol import CalibrationProtocol
+    from semgpbd.runtime.calibrate import calibrate_source
+    from semgpbd.storage.calibration_file import save_calibration
+
+    cfg = _config(args)
+    say = _progress(args)
+    protocol = CalibrationProtocol.from_config(cfg.section("calibration"))
+    settings = CalibrationSettings.from_config(cfg.section("calibration"), cfg.section("estimator"),
+                                               int(cfg.get("session.seed")))
+    kind, backend, _ = cfg.device("emg")
+    overrides = {"script": "calibration"} if backend == "sim" else {}
+    with semgpbd.open_device("emg", cfg, **overrides) as emg:
+        spec = FilterSpec.from_config(cfg.section("emg"), emg.sample_rate)
+        scripted = _is_scripted(emg)
+        if scripted:
+            say(f"simulated armband: a scripted subject performs the protocol ({protocol.duration:.1f} s)")
+
+            def on_phase(phase, i, n):
+                say(f"  [{i + 1}/{n}] {phase.prompt()} ({phase.duration:.1f} s)")
+        else:
+            clock = MonotonicClock()
+            print(f"Calibration with {kind}/{backend}: follow the prompts. "
+                  f"It takes {protocol.duration:.0f} s.", file=sys.stderr)
+            for k in (3, 2, 1):
+                print(f"  starting in {k}...", file=sys.stderr, flush=True)
+                clock.sleep(1.0)
+
+            def on_phase(phase, i, n):
+                print(f"  >>> {phase.prompt().upper()}  ({phase.duration:.1f} s)  [{i + 1}/{n}]",
+                      file=sys.stderr, flush=True)
+        cal, rec = calibrate_source(emg, protocol=protocol, spec=spec, settings=settings,
+                                    on_phase=on_phase)
+        info = emg.info
+    out = Path(args.out)
+    save_calibration(cal, out, created=_now_iso(),
+                     source={"backend": f"{kind}/{backend}", "model": info.model, "serial": info.serial})
+    doc = {"path": str(out.resolve()), "vaf": cal.vaf, "quality": cal.quality,
+           "k_ext": cal.k_ext, "k_flex": cal.k_flex, "closure_a": cal.closure_a,
+           "closure_b": cal.closure_b, "sample_rate": cal.sample_rate, "channels": cal.channels,
+           "recording_s": rec.raw.shape[0] / rec.sample_rate}
+
+    def human():
+        q = cal.quality
+        print(f"calibration written to {out}")
+        print(f"  VAF {q['vaf']:.3f}   ext/flex separation {q['separation']:.3f}   "
+              f"stiffened/relaxed power {q['stiff_ratio']:.1f}x")
+        print(f"  CC over the protocol: relaxed {q['relaxed_cc_mean']:.2f}, stiffened {q['stiff_cc_mean']:.2f}")
+
+    _emit(args, doc, human)
+    return 0
+
+
+def _bar(value: float, lo: float, hi: float, width: int = 30) -> str:
+    frac = 0.0 if hi <= lo else min(1.0, max(0.0, (value - lo) / (hi - lo)))
+    n = int(round(frac * width))
+    return "#" * n + "." * (width - n)
+
+
+def cmd_monitor(args) -> int:
+    import semgpbd
+    from semgpbd.emg.notch_highpass_rms import FilterSpec
+    from semgpbd.registry import get_registry
+    from semgpbd.runtime.monitor import monitor_stream
+    from semgpbd.storage.calibration_file import load_calibration
+
+    cfg = _config(args)
+    cal = load_calibration(args.calibration)
+    kind, backend, _ = cfg.device("emg")
+    overrides: dict[str, Any] = {}
+    if not args.json and sys.stdout.isatty() and backend == "sim":
+        overrides["realtime"] = True  # a person watching wants the simulated stream in real time
+    with semgpbd.open_device("emg", cfg, **overrides) as emg:
+        spec = FilterSpec.from_config(cfg.section("emg"), emg.sample_rate)
+        if args.json:
+            for s in monitor_stream(emg, cal, seconds=args.seconds, report_hz=args.rate, spec=spec):
+                print(json.dumps(s.to_dict()), flush=True)
+        else:
+            print(f"monitoring {kind}/{backend} for {args.seconds:g} s (calibration {args.calibration})")
+            last = None
+            for s in monitor_stream(emg, cal, seconds=args.seconds, report_hz=args.rate, spec=spec):
+                line = (f"t {s.t:7.2f} s  CC [{_bar(s.cc, 0, 1)}] {s.cc:4.2f}  "
+                        f"closure [{_bar(s.closure, -0.5, 0.5, 20)}] {s.closure:+5.2f}")
+                if sys.stdout.isatty():
+                    print("\r" + line, end="", flush=True)
+                else:
+                    print(line)
+                last = s
+            if sys.stdout.isatty():
+                print()
+            if last is not None and last.gaps:
+                print(f"warning: {last.gaps} sequence gap(s) in the stream", file=sys.stderr)
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from semgpbd.runtime.demo_cc_sim import plot_cc_sim, run_cc_sim
+    from semgpbd.storage.atomic import write_json_atomic
+
+    cfg = _config(args)
+    say = _progress(args)
+    name = args.name or "cc-sim"
+    out = Path(args.out or f"semgpbd-out/{name}")
+    if name == "cc-sim":
+        res = run_cc_sim(cfg, seed=args.seed, progress=say)
+        png = plot_cc_sim(res, out / "cc_sim.png")
+        doc = {"demo": "cc-sim", **res.summary(), "png": str(png.resolve())}
+        write_json_atomic(out / "cc_sim.json", doc)
+
+        def human():
+            print("seed 000 Fig. 2 reproduced through synthetic EMG -> filters -> calibration -> estimator")
+            print(f"  calibration VAF          {res.vaf:.3f}")
+            print(f"  mean CC, relaxed motion  {res.relaxed_cc_mean:.3f}")
+            print(f"  mean CC, stiffened motion {res.stiff_cc_mean:.3f}")
+            print(f"  figure: {png}")
+
+        _emit(args, doc, human)
+        return 0
+    raise SemgpbdError(f"unknown demo {name!r}")  # argparse choices keep us from here
+
+
+def cmd_bench(args) -> int:
+    from benchmarks.suite import run_all
+
+    cfg = _config(args)
+    doc = run_all(quick=args.quick, seed=int(cfg.get("session.seed")), progress=_progress(args))
+
+    def human():
+        for k, v in doc.items():
+            if k != "machine":
+                print(f"  {k:<32} {v:.3f}" if isinstance(v, float) else f"  {k:<32} {v}")
+
+    _emit(args, doc, human)
+    return 0
+
+
+# -- parser ---------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--config", help="config file (default: $SEMGPBD_CONFIG or ./semgpbd.toml; "
+                                         "none: every device simulated)")
+    common.add_argument("--profile", help="config profile (default: $SEMGPBD_PROFILE)")
+    common.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config key, e.g. --set emg.mains_hz=60 (repeatable)")
+    common.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    common.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+
+    p = argparse.ArgumentParser(prog="semgpbd", description=__doc__.split("\n\n")[0],
+                                parents=[common])
+    p.add_argument("--version", action="version", version="semgpbd 0.1.0")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("devices", parents=[common], help="list registered backends and configured roles")
+    s.set_defaults(func=cmd_devices)
+
+    s = sub.add_parser("calibrate", parents=[common], help="run the calibration protocol and save it")
+    s.add_argument("--out", default=DEFAULT_CALIBRATION, help=f"calibration file (default {DEFAULT_CALIBRATION})")
+    s.set_defaults(func=cmd_calibrate)
+
+    s = sub.add_parser("monitor", parents=[common], help="live CC-level and hand closure")
+    s.add_argument("--seconds", type=float, default=10.0, help="how long to stream (s of sample time)")
+    s.add_argument("--rate", type=float, default=20.0, help="reports per second")
+    s.add_argument("--calibration", default=DEFAULT_CALIBRATION, help="calibration file to use")
+    s.set_defaults(func=cmd_monitor)
+
+    s = sub.add_parser("demo", parents=[common], help="run a demo (default: cc-sim)")
+    s.add_argument("name", nargs="?", choices=["cc-sim"], default=None,
+                   help="cc-sim: seed 000 Fig. 2 through the whole pipeline")
+    s.add_argument("--out", help="output directory (default semgpbd-out/<demo>)")
+    s.add_argument("--seed", type=int, default=None, help="seed (default: session.seed from config)")
+    s.set_defaults(func=cmd_demo)
+
+    s = sub.add_parser("bench", parents=[common], help="measure performance against baselines")
+    s.add_argument("--quick", action="store_true", help="fewer repetitions")
+    s.set_defaults(func=cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except SemgpbdError as exc:
+        if getattr(args, "json", False):
+            print(json.dumps({"error": {"type": type(exc).__name__, "message": str(exc)}}))
+        print(f"semgpbd: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("semgpbd: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,111 @@
+"""Online estimation of neural drives, co-contraction level and hand closure.
+
+From the RMS envelope E(t) (L channels) and a :class:`~semgpbd.emg.calibration.Calibration`:
+
+- neural drives U(t) = M⁺ E(t), clamped ≥ 0 (seed 001 eq. 8; seed 000 eq. 10);
+- activations a_ext = u_ext / k_ext, a_flex = u_flex / k_flex (seed 001 eqs. 9–10);
+- CC-level γ(t) = min(a_ext, a_flex) clipped to [0, 1] (seed 001 eq. 11; seed 000 eq. 5);
+- closure reference ρ_ref(t) = a (u_e − u_f + b), clipped to [−0.5, 0.5] (seed 002 eq. 5;
+  the calibration picks the sign of ``a`` so that a closing hand gives ρ_ref → +0.5);
+- dead-zone σ(t) of seed 002 eq. 10 with ρ̄₁ = −deadzone, ρ̄₂ = +deadzone (±0.1).
+
+Pure and clock-free: it maps samples to values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from semgpbd.emg.calibration import Calibration
+from semgpbd.emg.notch_highpass_rms import FilterSpec, StreamingEmgFilter
+from semgpbd.errors import EmgInputError
+
+__all__ = ["Estimate", "CoContractionEstimator", "EmgPipeline", "check_samples"]
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Per-sample outputs for one chunk (arrays of length n)."""
+
+    u_ext: np.ndarray
+    u_flex: np.ndarray
+    a_ext: np.ndarray
+    a_flex: np.ndarray
+    cc: np.ndarray        # γ ∈ [0, 1]
+    closure: np.ndarray   # ρ_ref ∈ [−0.5, 0.5]
+    sigma: np.ndarray     # dead-zoned closure command
+
+    def __len__(self) -> int:
+        return int(self.cc.shape[0])
+
+
+def check_samples(x: np.ndarray, channels: int, what: str = "EMG chunk") -> np.ndarray:
+    """``x`` as a float64 [n, channels] array, or EmgInputError naming the fault."""
+    arr = np.asarray(x)
+    if arr.ndim != 2 or arr.shape[1] != channels:
+        raise EmgInputError(f"{what} has shape {arr.shape}; the calibration expects "
+                            f"[n, {channels}] (one column per channel)")
+    arr = arr.astype(np.float64, copy=False)
+    if not np.isfinite(arr).all():
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise EmgInputError(f"{what} has a non-finite value {arr[bad[0], bad[1]]!r} at sample "
+                            f"{bad[0]}, channel {bad[1]}; check the electrode/link of channel {bad[1]}")
+    return arr
+
+
+class CoContractionEstimator:
+    """Maps RMS envelopes [n, L] to :class:`Estimate` (no state: each sample independent)."""
+
+    def __init__(self, calibration: Calibration, deadzone: float | None = None) -> None:
+        self.calibration = calibration
+        self.channels = calibration.channels
+        self.deadzone = float(calibration.deadzone if deadzone is None else deadzone)
+        if not 0 <= self.deadzone < 0.5:
+            raise ValueError(f"deadzone must be in [0, 0.5), got {self.deadzone}")
+        M = calibration.synergies  # L × 2, columns ext, flex
+        self._pinv_t = np.ascontiguousarray(np.linalg.pinv(M).T)  # L × 2
+        ke, kf = calibration.k_ext, calibration.k_flex
+        a, b = calibration.closure_a, calibration.closure_b
+        # [a_ext, a_flex, ρ] = U @ Q + q0  (one product for eqs 9, 10 and seed 002 eq. 5)
+        self._Q = np.array([[1.0 / ke, 0.0, a], [0.0, 1.0 / kf, -a]])
+        self._q0 = np.array([0.0, 0.0, a * b])
+
+    def update(self, envelope: np.ndarray, *, validate: bool = True) -> Estimate:
+        """Estimate for each row of ``envelope`` [n, L] (V)."""
+        E = check_samples(envelope, self.channels, "RMS envelope") if validate else envelope
+        U = E @ self._pinv_t
+        np.maximum(U, 0.0, out=U)
+        act = U @ self._Q
+        act += self._q0
+        cc = np.minimum(act[:, 0], act[:, 1])
+        np.clip(cc, 0.0, 1.0, out=cc)
+        rho = act[:, 2]
+        np.clip(rho, -0.5, 0.5, out=rho)
+        dz = self.deadzone
+        sigma = np.where(rho <= -dz, rho + dz, np.where(rho >= dz, rho - dz, 0.0))
+        return Estimate(U[:, 0], U[:, 1], act[:, 0], act[:, 1], cc, rho, sigma)
+
+
+class EmgPipeline:
+    """Raw samples → filters → estimator, carrying the filter state across chunks."""
+
+    def __init__(self, calibration: Calibration, spec: FilterSpec | None = None,
+                 deadzone: float | None = None) -> None:
+        self.spec = spec if spec is not None else calibration.filter_spec()
+        if abs(self.spec.sample_rate - calibration.sample_rate) > 1e-9:
+            raise ValueError(f"filter sample rate {self.spec.sample_rate} Hz differs from the "
+                             f"calibration's {calibration.sample_rate} Hz; recalibrate at this rate")
+        self.filter = StreamingEmgFilter(self.spec, calibration.channels)
+        self.estimator = CoContractionEstimator(calibration, deadzone)
+        self.channels = calibration.channels
+
+    def update(self, raw: np.ndarray) -> tuple[np.ndarray, Estimate]:
+        """(RMS envelope, estimate) for raw samples [n, L] (V)."""
+        x = check_samples(raw, self.channels)
+        env = self.filter.process(x)
+        return env, self.estimator.update(env, validate=False)
+
+    def reset(self) -> None:
+        self.filter.reset()

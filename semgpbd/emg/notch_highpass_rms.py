@@ -1,0 +1,204 @@
+"""Causal, stateful sEMG conditioning: mains notch → high-pass → running RMS.
+
+The chain of seed 001 §2.2 and seed 002 §2.2: (i) a 50 Hz notch (60 Hz selectable) against
+powerline interference, (ii) a 20 Hz high-pass against baseline/motion artefacts, (iii) the
+RMS over a 200 ms running window (Hogan & Mann 1980), which is proportional to muscle
+activation (seed 000 eq. 8).
+
+All sections form one SOS cascade (notch + Butterworth). Small chunks — the 10-sample
+packets of a 1 kHz armband — go through an exact block state-space form of that cascade
+(a few small matrix products instead of a per-section loop); large blocks go through
+``scipy.signal.sosfilt``. Both share one state vector (sosfilt's ``zi`` layout), so a
+recording fed at once or in chunks of any sizes gives the same output to float tolerance.
+The RMS keeps the last ``W − 1`` squared samples; before the first ``W`` samples the window
+is padded with zeros (the filter starts at rest).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal as ss
+
+__all__ = ["FilterSpec", "design_cascade", "StreamingEmgFilter"]
+
+#: chunks up to this many samples use the cached block state-space matrices
+_BLOCK_MAX = 256
+
+
+@dataclass(frozen=True)
+class FilterSpec:
+    """Parameters of the chain (Hz, s). Defaults are the seeds' values."""
+
+    sample_rate: float = 1000.0
+    mains_hz: float = 50.0
+    notch_q: float = 30.0
+    highpass_hz: float = 20.0
+    highpass_order: int = 4
+    rms_window_s: float = 0.2
+
+    def __post_init__(self) -> None:
+        nyq = self.sample_rate / 2
+        if not (np.isfinite(self.sample_rate) and self.sample_rate > 0):
+            raise ValueError(f"sample_rate must be > 0 Hz, got {self.sample_rate}")
+        if not 0 < self.mains_hz < nyq:
+            raise ValueError(f"mains_hz must be in (0, {nyq}) Hz for fs = {self.sample_rate} Hz, "
+                             f"got {self.mains_hz} (use 50 or 60)")
+        if not 0 < self.highpass_hz < nyq:
+            raise ValueError(f"highpass_hz must be in (0, {nyq}) Hz, got {self.highpass_hz}")
+        if not 1 <= self.highpass_order <= 10:
+            raise ValueError(f"highpass_order must be in [1, 10], got {self.highpass_order}")
+        if not self.notch_q > 0:
+            raise ValueError(f"notch_q must be > 0, got {self.notch_q}")
+        if not self.rms_window_s * self.sample_rate >= 1:
+            raise ValueError(f"rms_window_s must span at least one sample, got {self.rms_window_s} s")
+
+    @classmethod
+    def from_config(cls, emg_section: dict, sample_rate: float) -> "FilterSpec":
+        return cls(sample_rate=float(sample_rate), mains_hz=float(emg_section.get("mains_hz", 50.0)),
+                   notch_q=float(emg_section.get("notch_q", 30.0)),
+                   highpass_hz=float(emg_section.get("highpass_hz", 20.0)),
+                   highpass_order=int(emg_section.get("highpass_order", 4)),
+                   rms_window_s=float(emg_section.get("rms_window_s", 0.2)))
+
+    @property
+    def window(self) -> int:
+        """RMS window length in samples."""
+        return int(round(self.rms_window_s * self.sample_rate))
+
+
+def design_cascade(spec: FilterSpec) -> np.ndarray:
+    """One SOS array: the mains notch section followed by the Butterworth high-pass sections."""
+    b, a = ss.iirnotch(spec.mains_hz, spec.notch_q, fs=spec.sample_rate)
+    notch = ss.tf2sos(b, a)
+    hp = ss.butter(spec.highpass_order, spec.highpass_hz, btype="highpass", fs=spec.sample_rate,
+                   output="sos")
+    return np.vstack([notch, hp])
+
+
+def _state_space_of(sos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(A, B, C, D) of the cascade in sosfilt's own state coordinates.
+
+    The one-sample update is linear in (state, input); probing ``sosfilt`` with unit states
+    and a unit input reads its matrices off exactly, so both paths share one state vector.
+    """
+    ns = sos.shape[0]
+    n = 2 * ns
+    A = np.empty((n, n))
+    C = np.empty(n)
+    for j in range(n):
+        zi = np.zeros(n)
+        zi[j] = 1.0
+        y, zf = ss.sosfilt(sos, np.zeros(1), zi=zi.reshape(ns, 2))
+        A[:, j] = zf.ravel()
+        C[j] = y[0]
+    y, zf = ss.sosfilt(sos, np.ones(1), zi=np.zeros((ns, 2)))
+    return A, zf.ravel().copy(), C, float(y[0])
+
+
+class StreamingEmgFilter:
+    """Per-channel notch → high-pass → running RMS with carried state.
+
+    ``process(x)`` takes [n, channels] raw samples (V) and returns the RMS envelope
+    [n, channels] (V). ``bandpass(x)`` returns the filtered signal without RMS (and also
+    advances the RMS window, so the two can be mixed in one stream).
+    """
+
+    def __init__(self, spec: FilterSpec, channels: int) -> None:
+        if int(channels) < 1:
+            raise ValueError(f"channels must be >= 1, got {channels}")
+        self.spec = spec
+        self.channels = int(channels)
+        self.sos = design_cascade(spec)
+        self._ns = self.sos.shape[0]
+        self._A, self._B, self._C, self._D = _state_space_of(self.sos)
+        self._blocks: dict[int, tuple[np.ndarray, ...]] = {}
+        self._W = spec.window
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to rest: zero filter state and an all-zero RMS window."""
+        self._state = np.zeros((2 * self._ns, self.channels))
+        # ring of the last W squared samples; _pos is the oldest; _sum their sum
+        self._ring = np.zeros((self._W, self.channels))
+        self._pos = 0
+        self._sum = np.zeros(self.channels)
+
+    # -- filtering -----------------------------------------------------------------------
+    def _block(self, n: int) -> tuple[np.ndarray, ...]:
+        m = self._blocks.get(n)
+        if m is None:
+            A, B, C, D = self._A, self._B, self._C, self._D
+            k = A.shape[0]
+            powers = [np.eye(k)]
+            for _ in range(n):
+                powers.append(A @ powers[-1])
+            obs = np.array([C @ powers[i] for i in range(n)])                  # n × k
+            h = np.concatenate(([D], [C @ powers[i] @ B for i in range(n - 1)]))
+            toe = np.zeros((n, n))
+            for i in range(n):
+                toe[i, : i + 1] = h[i::-1]
+            ctrl = np.stack([powers[n - 1 - j] @ B for j in range(n)], axis=1)  # k × n
+            m = (obs, toe, powers[n], ctrl)
+            self._blocks[n] = m
+        return m
+
+    def bandpass(self, x: np.ndarray) -> np.ndarray:
+        """Notch + high-pass of ``x`` [n, channels] (V); updates the filter and RMS state."""
+        x = np.asarray(x, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != self.channels:
+            raise ValueError(f"expected samples of shape [n, {self.channels}], got {x.shape}")
+        n = x.shape[0]
+        if n == 0:
+            return np.empty((0, self.channels))
+        if n <= _BLOCK_MAX:
+            obs, toe, an, ctrl = self._block(n)
+            y = obs @ self._state + toe @ x
+            self._state = an @ self._state + ctrl @ x
+        else:
+            y, zf = ss.sosfilt(self.sos, x, axis=0, zi=self._state.reshape(self._ns, 2, self.channels))
+            self._state = zf.reshape(2 * self._ns, self.channels)
+        return y
+
+    # -- RMS -------------------------------------------------------------------------------
+    def _rms(self, y: np.ndarray) -> np.ndarray:
+        W, n = self._W, y.shape[0]
+        sq = y * y
+        if n <= W:
+            # running sum: S_i = S_{i-1} + y_i² − (square leaving the window)
+            p, e = self._pos, self._pos + n
+            if e <= W:
+                leaving = self._ring[p:e]
+                s = np.cumsum(sq - leaving, axis=0)
+                self._ring[p:e] = sq
+            else:
+                leaving = np.concatenate((self._ring[p:], self._ring[: e - W]))
+                s = np.cumsum(sq - leaving, axis=0)
+                self._ring[p:] = sq[: W - p]
+                self._ring[: e - W] = sq[W - p:]
+            s += self._sum
+            self._pos = e % W
+            if self._pos < p or e == W:
+                # once per window length: re-sum exactly so rounding cannot accumulate
+                self._sum = self._ring.sum(axis=0)
+            else:
+                self._sum = s[-1].copy()
+        else:
+            ordered = np.concatenate((self._ring[self._pos:], self._ring[: self._pos], sq))
+            c = np.cumsum(ordered, axis=0)
+            s = c[W:] - c[:-W]  # window ending at new sample i: ordered[i+1 : i+1+W]
+            self._ring = ordered[-W:].copy()
+            self._pos = 0
+            self._sum = self._ring.sum(axis=0)
+        np.maximum(s, 0.0, out=s)  # differences can dip a hair below zero
+        return np.sqrt(s * (1.0 / W))
+
+    def process(self, x: np.ndarray) -> np.ndarray:
+        """RMS envelope [n, channels] (V) of raw samples ``x`` [n, channels] (V)."""
+        return self._rms(self.bandpass(x))
+
+    def process_with_band(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(filtered signal, RMS envelope) of ``x``."""
+        y = self.bandpass(x)
+        return y, self._rms(y)

@@ -1,0 +1,136 @@
+"""Calibration files: versioned JSON, written atomically, validated on load.
+
+Layout (``format`` = "semgpbd.calibration", ``version`` = 1)::
+
+    {"format": "semgpbd.calibration", "version": 1, "created": "...",
+     "source": {...}, "sample_rate": 1000.0, "channels": 8,
+     "synergies": [[s_ext, s_flex] × channels], "k_ext": .., "k_flex": ..,
+     "closure_a": .., "closure_b": .., "deadzone": 0.1,
+     "filter": {FilterSpec fields}, "quality": {"vaf": .., ...}, "protocol": [phases]}
+
+Loading checks every field and raises :class:`ProgramFormatError` naming the one at fault.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from semgpbd.emg.calibration import CALIBRATION_VERSION, Calibration
+from semgpbd.emg.notch_highpass_rms import FilterSpec
+from semgpbd.errors import ProgramFormatError
+from semgpbd.storage.atomic import write_json_atomic
+
+__all__ = ["FORMAT", "save_calibration", "load_calibration", "calibration_from_doc"]
+
+FORMAT = "semgpbd.calibration"
+
+
+def save_calibration(cal: Calibration, path: str | os.PathLike, *, created: str | None = None,
+                     source: dict[str, Any] | None = None) -> Path:
+    """Write ``cal`` to ``path`` atomically (``created``: ISO time stamp given by the caller)."""
+    doc = {"format": FORMAT, "version": CALIBRATION_VERSION, "created": created,
+           "source": source or {}}
+    doc.update(cal.to_dict())
+    doc["version"] = CALIBRATION_VERSION
+    return write_json_atomic(path, doc)
+
+
+def _fail(path: str | None, field: str, msg: str) -> ProgramFormatError:
+    return ProgramFormatError(f"calibration file {path or '<doc>'}: field '{field}' {msg}",
+                              field=field, path=path)
+
+
+def _number(doc: dict, key: str, path: str | None, *, positive: bool = False) -> float:
+    if key not in doc:
+        raise _fail(path, key, "is missing")
+    v = doc[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise _fail(path, key, f"must be a finite number, got {v!r}")
+    if positive and v <= 0:
+        raise _fail(path, key, f"must be > 0, got {v!r}")
+    return float(v)
+
+
+def calibration_from_doc(doc: Any, path: str | None = None) -> Calibration:
+    """Validate a parsed calibration document and build the :class:`Calibration`."""
+    if not isinstance(doc, dict):
+        raise _fail(path, "<root>", f"must be a JSON object, got {type(doc).__name__}")
+    if doc.get("format") != FORMAT:
+        raise _fail(path, "format", f"must be {FORMAT!r}, got {doc.get('format')!r}")
+    if doc.get("version") != CALIBRATION_VERSION:
+        raise _fail(path, "version", f"must be {CALIBRATION_VERSION} (this semgpbd reads version "
+                    f"{CALIBRATION_VERSION}), got {doc.get('version')!r}; recalibrate")
+    fs = _number(doc, "sample_rate", path, positive=True)
+    ch = doc.get("channels")
+    if isinstance(ch, bool) or not isinstance(ch, int) or ch < 2:
+        raise _fail(path, "channels", f"must be an integer >= 2, got {ch!r}")
+    syn = doc.get("synergies")
+    try:
+        M = np.asarray(syn, dtype=float)
+    except (TypeError, ValueError):
+        raise _fail(path, "synergies", "must be a channels × 2 array of numbers") from None
+    if M.shape != (ch, 2):
+        raise _fail(path, "synergies", f"must have shape [{ch}, 2], got {list(M.shape)}")
+    if not np.isfinite(M).all() or (M < 0).any():
+        raise _fail(path, "synergies", "must be finite and non-negative")
+    if np.linalg.matrix_rank(M) < 2:
+        raise _fail(path, "synergies", "are linearly dependent (rank < 2)")
+    k_ext = _number(doc, "k_ext", path, positive=True)
+    k_flex = _number(doc, "k_flex", path, positive=True)
+    a = _number(doc, "closure_a", path)
+    b = _number(doc, "closure_b", path)
+    dz = _number(doc, "deadzone", path)
+    if not 0 <= dz < 0.5:
+        raise _fail(path, "deadzone", f"must be in [0, 0.5), got {dz}")
+    filt = doc.get("filter")
+    names = {f.name for f in fields(FilterSpec)}
+    if not isinstance(filt, dict) or set(filt) != names:
+        raise _fail(path, "filter", f"must be an object with keys {sorted(names)}")
+    try:
+        spec = FilterSpec(**filt)
+    except (TypeError, ValueError) as exc:
+        raise _fail(path, "filter", f"is invalid: {exc}") from None
+    if abs(spec.sample_rate - fs) > 1e-9:
+        raise _fail(path, "filter.sample_rate", f"({spec.sample_rate}) differs from sample_rate ({fs})")
+    quality = doc.get("quality")
+    if not isinstance(quality, dict) or "vaf" not in quality:
+        raise _fail(path, "quality", "must be an object with at least 'vaf'")
+    for k, v in quality.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise _fail(path, f"quality.{k}", f"must be a finite number, got {v!r}")
+    protocol = doc.get("protocol", [])
+    if not isinstance(protocol, list):
+        raise _fail(path, "protocol", "must be a list of phases")
+    return Calibration(sample_rate=fs, channels=ch, synergies=M, k_ext=k_ext, k_flex=k_flex,
+                       closure_a=a, closure_b=b, deadzone=dz, filter=filt,
+                       quality={k: float(v) for k, v in quality.items()}, protocol=protocol,
+                       version=CALIBRATION_VERSION)
+
+
+def load_calibration(path: str | os.PathLike) -> Calibration:
+    """Read and validate a calibration file (ProgramFormatError naming the field at fault)."""
+    p = str(path)
+    try:
+        text = Path(p).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ProgramFormatError(f"calibration file {p} does not exist; run 'semgpbd calibrate' "
+                                 "first or pass --calibration", path=p) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ProgramFormatError(f"cannot read calibration file {p}: {exc}", path=p) from None
+    def refuse_constant(name: str) -> None:
+        raise ProgramFormatError(f"calibration file {p} contains {name}, which is not valid JSON",
+                                 path=p)
+
+    try:
+        doc = json.loads(text, parse_constant=refuse_constant)
+    except json.JSONDecodeError as exc:
+        raise ProgramFormatError(f"calibration file {p} is not valid JSON (truncated or corrupt?): "
+                                 f"{exc}", path=p) from None
+    return calibration_from_doc(doc, p)
