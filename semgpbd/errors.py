@@ -11,6 +11,7 @@ The tree (catch ``SemgpbdError`` to catch them all)::
      │    ├── DeviceTimeoutError (TimeoutError)  no (complete) answer within the timeout
      │    ├── ProtocolError               framing, CRC, length, unexpected reply
      │    └── DeviceFaultError            the device itself reported a fault (code + name)
+     ├── EmgInputError (ValueError)       EMG samples with NaN/inf or the wrong channel count
      ├── CalibrationError                 a recording cannot support a calibration
      ├── ProgramFormatError               a program / calibration file is malformed
      └── SafetyStop                       a safety limit stopped the robot (it is holding)
@@ -32,6 +33,7 @@ __all__ = [
     "DeviceTimeoutError",
     "ProtocolError",
     "DeviceFaultError",
+    "EmgInputError",
     "CalibrationError",
     "ProgramFormatError",
     "SafetyStop",
@@ -96,6 +98,10 @@ class DeviceFaultError(DeviceError):
         super().__init__(message)
         self.code = code
         self.name = name
+
+
+class EmgInputError(SemgpbdError, ValueError):
+    """EMG samples fed to the core are non-finite or have the wrong shape (names which)."""
 
 
 class CalibrationError(SemgpbdError):
