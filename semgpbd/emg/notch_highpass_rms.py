@@ -185,9 +185,22 @@ class StreamingEmgFilter:
             else:
                 self._sum = s[-1].copy()
         else:
+            # window sums from per-block prefix and suffix sums: no cumulative sum runs longer
+            # than one window, so a loud burst cannot leave rounding residue in later quiet
             ordered = np.concatenate((self._ring[self._pos:], self._ring[: self._pos], sq))
-            c = np.cumsum(ordered, axis=0)
-            s = c[W:] - c[:-W]  # window ending at new sample i: ordered[i+1 : i+1+W]
+            total = ordered.shape[0]
+            m = -(-total // W)
+            blocks = np.zeros((m * W, self.channels))
+            blocks[:total] = ordered
+            blocks = blocks.reshape(m, W, self.channels)
+            prefix = np.cumsum(blocks, axis=1)
+            suffix = np.cumsum(blocks[:, ::-1], axis=1)[:, ::-1]
+            g = np.arange(W, total)  # window ending at ordered[g] covers ordered[g-W+1 : g+1]
+            k, r = np.divmod(g, W)
+            s = prefix[k, r]
+            nxt = r + 1
+            inner = nxt < W
+            s[inner] += suffix[k[inner] - 1, nxt[inner]]
             self._ring = ordered[-W:].copy()
             self._pos = 0
             self._sum = self._ring.sum(axis=0)
