@@ -14,7 +14,9 @@ Pure and clock-free: it maps samples to values.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
+
+import math
 
 import numpy as np
 
@@ -25,9 +27,12 @@ from semgpbd.errors import EmgInputError
 __all__ = ["Estimate", "CoContractionEstimator", "EmgPipeline", "check_samples"]
 
 
-@dataclass(frozen=True)
-class Estimate:
-    """Per-sample outputs for one chunk (arrays of length n)."""
+class Estimate(NamedTuple):
+    """Per-sample outputs for one chunk (arrays of length n).
+
+    A NamedTuple rather than a dataclass: it is built on every 10-sample update, and tuple
+    construction costs a fraction of a frozen dataclass's.
+    """
 
     u_ext: np.ndarray
     u_flex: np.ndarray
@@ -36,9 +41,6 @@ class Estimate:
     cc: np.ndarray        # γ ∈ [0, 1]
     closure: np.ndarray   # ρ_ref ∈ [−0.5, 0.5]
     sigma: np.ndarray     # dead-zoned closure command
-
-    def __len__(self) -> int:
-        return int(self.cc.shape[0])
 
 
 def check_samples(x: np.ndarray, channels: int, what: str = "EMG chunk") -> np.ndarray:
@@ -75,17 +77,19 @@ class CoContractionEstimator:
     def update(self, envelope: np.ndarray, *, validate: bool = True) -> Estimate:
         """Estimate for each row of ``envelope`` [n, L] (V)."""
         E = check_samples(envelope, self.channels, "RMS envelope") if validate else envelope
-        U = E @ self._pinv_t
+        U = np.dot(E, self._pinv_t)
         np.maximum(U, 0.0, out=U)
-        act = U @ self._Q
+        act = np.dot(U, self._Q)
         act += self._q0
-        cc = np.minimum(act[:, 0], act[:, 1])
-        np.clip(cc, 0.0, 1.0, out=cc)
-        rho = act[:, 2]
-        np.clip(rho, -0.5, 0.5, out=rho)
-        dz = self.deadzone
-        sigma = np.where(rho <= -dz, rho + dz, np.where(rho >= dz, rho - dz, 0.0))
-        return Estimate(U[:, 0], U[:, 1], act[:, 0], act[:, 1], cc, rho, sigma)
+        a_ext, a_flex, rho = act[:, 0], act[:, 1], act[:, 2]
+        cc = np.minimum(a_ext, a_flex)  # ≥ 0 already: drives are clamped and k > 0
+        np.minimum(cc, 1.0, out=cc)
+        np.maximum(rho, -0.5, out=rho)
+        np.minimum(rho, 0.5, out=rho)
+        # seed 002 eq. 10: σ = ρ − ρ̄₁ below the band, ρ − ρ̄₂ above it, 0 inside, i.e.
+        # ρ minus ρ clipped to the band
+        sigma = rho - np.minimum(np.maximum(rho, -self.deadzone), self.deadzone)
+        return Estimate(U[:, 0], U[:, 1], a_ext, a_flex, cc, rho, sigma)
 
 
 class EmgPipeline:
@@ -103,8 +107,13 @@ class EmgPipeline:
 
     def update(self, raw: np.ndarray) -> tuple[np.ndarray, Estimate]:
         """(RMS envelope, estimate) for raw samples [n, L] (V)."""
-        x = check_samples(raw, self.channels)
-        env = self.filter.process(x)
+        x = np.asarray(raw)
+        if x.ndim != 2 or x.shape[1] != self.channels:
+            check_samples(x, self.channels)  # raises, naming the shape
+        flat = x.reshape(-1)
+        if not math.isfinite(float(flat @ flat)):  # NaN/inf anywhere make this non-finite
+            check_samples(x, self.channels)  # raises, naming sample and channel
+        env = self.filter.process_unchecked(x)
         return env, self.estimator.update(env, validate=False)
 
     def reset(self) -> None:

@@ -126,7 +126,8 @@ class StreamingEmgFilter:
         self._sum = np.zeros(self.channels)
 
     # -- filtering -----------------------------------------------------------------------
-    def _block(self, n: int) -> tuple[np.ndarray, ...]:
+    def _block(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(G, buffer) for chunks of ``n`` samples: [y; s'] = G @ [s; x] (exact block form)."""
         m = self._blocks.get(n)
         if m is None:
             A, B, C, D = self._A, self._B, self._C, self._D
@@ -140,25 +141,33 @@ class StreamingEmgFilter:
             for i in range(n):
                 toe[i, : i + 1] = h[i::-1]
             ctrl = np.stack([powers[n - 1 - j] @ B for j in range(n)], axis=1)  # k × n
-            m = (obs, toe, powers[n], ctrl)
+            G = np.block([[obs, toe], [powers[n], ctrl]])
+            m = (G, np.empty((k + n, self.channels)))
             self._blocks[n] = m
         return m
 
     def bandpass(self, x: np.ndarray) -> np.ndarray:
         """Notch + high-pass of ``x`` [n, channels] (V); updates the filter and RMS state."""
-        x = np.asarray(x, dtype=np.float64)
+        x = np.asarray(x)
         if x.ndim != 2 or x.shape[1] != self.channels:
             raise ValueError(f"expected samples of shape [n, {self.channels}], got {x.shape}")
+        return self._bandpass(x)
+
+    def _bandpass(self, x: np.ndarray) -> np.ndarray:
         n = x.shape[0]
+        k = self._state.shape[0]
         if n == 0:
             return np.empty((0, self.channels))
         if n <= _BLOCK_MAX:
-            obs, toe, an, ctrl = self._block(n)
-            y = obs @ self._state + toe @ x
-            self._state = an @ self._state + ctrl @ x
-        else:
-            y, zf = ss.sosfilt(self.sos, x, axis=0, zi=self._state.reshape(self._ns, 2, self.channels))
-            self._state = zf.reshape(2 * self._ns, self.channels)
+            G, buf = self._block(n)
+            buf[:k] = self._state
+            buf[k:] = x
+            r = np.dot(G, buf)
+            self._state = r[n:]
+            return r[:n]
+        y, zf = ss.sosfilt(self.sos, np.asarray(x, dtype=np.float64), axis=0,
+                           zi=self._state.reshape(self._ns, 2, self.channels))
+        self._state = zf.reshape(k, self.channels)
         return y
 
     # -- RMS -------------------------------------------------------------------------------
@@ -169,21 +178,23 @@ class StreamingEmgFilter:
             # running sum: S_i = S_{i-1} + y_i² − (square leaving the window)
             p, e = self._pos, self._pos + n
             if e <= W:
-                leaving = self._ring[p:e]
-                s = np.cumsum(sq - leaving, axis=0)
+                d = sq - self._ring[p:e]
                 self._ring[p:e] = sq
             else:
-                leaving = np.concatenate((self._ring[p:], self._ring[: e - W]))
-                s = np.cumsum(sq - leaving, axis=0)
+                d = sq - np.concatenate((self._ring[p:], self._ring[: e - W]))
                 self._ring[p:] = sq[: W - p]
                 self._ring[: e - W] = sq[W - p:]
+            s = np.add.accumulate(d, axis=0)
             s += self._sum
+            np.maximum(s, 0.0, out=s)  # rounding can dip a hair below zero
             self._pos = e % W
             if self._pos < p or e == W:
                 # once per window length: re-sum exactly so rounding cannot accumulate
                 self._sum = self._ring.sum(axis=0)
             else:
-                self._sum = s[-1].copy()
+                self._sum = s[-1]  # a view: s itself is not modified below
+            out = s * (1.0 / W)
+            return np.sqrt(out, out=out)
         else:
             # window sums from per-block prefix and suffix sums: no cumulative sum runs longer
             # than one window, so a loud burst cannot leave rounding residue in later quiet
@@ -204,12 +215,16 @@ class StreamingEmgFilter:
             self._ring = ordered[-W:].copy()
             self._pos = 0
             self._sum = self._ring.sum(axis=0)
-        np.maximum(s, 0.0, out=s)  # differences can dip a hair below zero
+        np.maximum(s, 0.0, out=s)
         return np.sqrt(s * (1.0 / W))
 
     def process(self, x: np.ndarray) -> np.ndarray:
         """RMS envelope [n, channels] (V) of raw samples ``x`` [n, channels] (V)."""
         return self._rms(self.bandpass(x))
+
+    def process_unchecked(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`process` for an array already known to be [n, channels] and finite."""
+        return self._rms(self._bandpass(x))
 
     def process_with_band(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(filtered signal, RMS envelope) of ``x``."""
