@@ -18,8 +18,8 @@ from semgpbd.clock import Clock, MonotonicClock, SimClock
 from semgpbd.config import Config, check_options, default_config, load_config
 from semgpbd.errors import (BackendNotFoundError, BackendUnavailableError, CalibrationError,
                             ConfigError, DeviceError, DeviceFaultError, DeviceTimeoutError,
-                            NotConnectedError, ProgramFormatError, ProtocolError, SafetyStop,
-                            SemgpbdError)
+                            EmgInputError, NotConnectedError, ProgramFormatError, ProtocolError,
+                            SafetyStop, SemgpbdError, UnclosedDeviceWarning)
 from semgpbd.hookspecs import hookimpl
 from semgpbd.registry import get_registry
 
@@ -28,8 +28,9 @@ __version__ = "0.1.0"
 __all__ = ["open_device", "create_device", "load_config", "default_config", "Config", "hookimpl",
            "Clock", "MonotonicClock", "SimClock", "get_registry", "SemgpbdError", "ConfigError",
            "BackendNotFoundError", "BackendUnavailableError", "DeviceError", "NotConnectedError",
-           "DeviceTimeoutError", "ProtocolError", "DeviceFaultError", "CalibrationError",
-           "ProgramFormatError", "SafetyStop", "__version__"]
+           "DeviceTimeoutError", "ProtocolError", "DeviceFaultError", "EmgInputError",
+           "CalibrationError", "ProgramFormatError", "SafetyStop", "UnclosedDeviceWarning",
+           "__version__"]
 
 
 def _resolve_config(config: Config | str | os.PathLike | None) -> Config:
@@ -42,7 +43,8 @@ def create_device(role: str, config: Config | str | os.PathLike | None = None, *
                   clock: Clock | None = None, registry=None, **options: Any):
     """Build (but do not open) the device configured for ``role``.
 
-    ``options`` override the role's ``[devices.ROLE.options]``.
+    ``options`` override the role's ``[devices.ROLE.options]``; ``registry`` defaults to the
+    process-wide one (:func:`get_registry`); ``clock`` is handed to the backend.
     """
     from semgpbd.drivers import INTERFACES
 
@@ -59,14 +61,19 @@ def create_device(role: str, config: Config | str | os.PathLike | None = None, *
         raise BackendUnavailableError(f"backend {kind}/{backend} ({cls!r}) does not implement "
                                       f"{INTERFACES[kind].__name__}")
     check_options(cls, opts, f"devices.{role}.options", cfg.path)
-    if "clock" in inspect.signature(cls.__init__).parameters and clock is not None:
+    params = inspect.signature(cls.__init__).parameters
+    takes_clock = "clock" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
+    if clock is not None and takes_clock:
         opts["clock"] = clock
-    return cls(**opts)
+    dev = cls(**opts)
+    if clock is not None and not takes_clock:
+        dev.clock = clock  # the backend cannot take one, but its base class keeps time by it
+    return dev
 
 
 def open_device(role: str, config: Config | str | os.PathLike | None = None, *,
-                clock: Clock | None = None, **options: Any):
+                clock: Clock | None = None, registry=None, **options: Any):
     """Create and open the device configured for ``role`` (use it as a context manager)."""
-    dev = create_device(role, config, clock=clock, **options)
+    dev = create_device(role, config, clock=clock, registry=registry, **options)
     dev.open()
     return dev

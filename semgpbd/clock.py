@@ -7,6 +7,7 @@ deterministic.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from abc import ABC, abstractmethod
@@ -47,6 +48,8 @@ class SimClock(Clock):
     """Simulated time: ``sleep`` advances it instantly; ``advance`` moves it explicitly."""
 
     def __init__(self, start: float = 0.0) -> None:
+        if not math.isfinite(float(start)):
+            raise ValueError(f"SimClock start must be a finite time in s, got {start!r}")
         self._t = float(start)
         self._lock = threading.Lock()
 
@@ -58,9 +61,9 @@ class SimClock(Clock):
             self.advance(seconds)
 
     def advance(self, seconds: float) -> float:
-        """Move time forward by ``seconds`` (≥ 0); returns the new time."""
-        if not seconds >= 0:  # also catches NaN
-            raise ValueError(f"SimClock.advance needs seconds >= 0, got {seconds!r}")
+        """Move time forward by ``seconds`` (finite, ≥ 0); returns the new time."""
+        if not (seconds >= 0 and math.isfinite(seconds)):  # NaN fails both
+            raise ValueError(f"SimClock.advance needs a finite seconds >= 0, got {seconds!r}")
         with self._lock:
             self._t += seconds
             return self._t

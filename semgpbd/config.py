@@ -16,12 +16,15 @@ import difflib
 import inspect
 import os
 import tomllib
+import types
+import typing
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from semgpbd.errors import ConfigError
+from semgpbd.registry import KINDS
 
 __all__ = ["Config", "load_config", "default_config", "check_options"]
 
@@ -44,10 +47,12 @@ def _where(path: str | None) -> str:
 
 def _type_name(t: type) -> str:
     return {str: "string", int: "integer", float: "number", bool: "boolean", dict: "table",
-            list: "array"}.get(t, t.__name__)
+            list: "array", tuple: "array", type(None): "nothing"}.get(t, t.__name__)
 
 
 def _type_ok(value: Any, expected: type) -> bool:
+    if expected in (list, tuple):  # TOML arrays arrive as lists; a tuple default takes one
+        return isinstance(value, (list, tuple))
     if expected is float:
         return isinstance(value, (int, float)) and not isinstance(value, bool)
     if expected is int:
@@ -64,19 +69,22 @@ def _unknown(key: str, valid: list[str], path: str | None) -> ConfigError:
                        suggestion=(key.rsplit(".", 1)[0] + "." + near if "." in key else near) if near else None)
 
 
-def _validate(data: dict, schema: dict, prefix: str, path: str | None) -> None:
+def _validate(data: dict, schema: dict, prefix: str, path: str | None, *, top: bool = False) -> None:
+    """Check ``data`` against ``schema``; ``top`` marks a whole file (or profile) table, where
+    ``devices`` (free role names) and ``profiles`` are also allowed."""
     for key, value in data.items():
         dotted = f"{prefix}{key}"
-        if prefix == "" and key == "profiles":
+        if top and key == "profiles":
             continue
-        if prefix == "" and key == "devices":
+        if top and key == "devices":
             if not isinstance(value, dict):
-                raise ConfigError(f"'devices' in {_where(path)} must be a table", key="devices", path=path)
+                raise ConfigError(f"'{dotted}' in {_where(path)} must be a table", key=dotted, path=path)
             for role, entry in value.items():
-                _validate_device(f"devices.{role}", entry, path)
+                _validate_device(f"{dotted}.{role}", entry, path)
             continue
         if key not in schema:
-            raise _unknown(dotted, [f"{prefix}{k}" for k in schema], path)
+            extra = ["devices", "profiles"] if top else []
+            raise _unknown(dotted, [f"{prefix}{k}" for k in [*schema, *extra]], path)
         expected = schema[key]
         if isinstance(expected, dict):
             if not isinstance(value, dict):
@@ -100,21 +108,47 @@ def _validate_device(prefix: str, entry: Any, path: str | None) -> None:
             raise ConfigError(f"config key '{prefix}.{key}' in {_where(path)} must be a "
                               f"{_type_name(_DEVICE_KEYS[key])}, got {value!r}",
                               key=f"{prefix}.{key}", path=path)
+        if key == "kind" and value not in KINDS:
+            near = _nearest(value, list(KINDS))
+            hint = f"; did you mean '{near}'?" if near else ""
+            raise ConfigError(f"config key '{prefix}.kind' in {_where(path)} is {value!r}, not a "
+                              f"device kind{hint} (kinds: {', '.join(KINDS)})",
+                              key=f"{prefix}.kind", path=path, suggestion=near)
 
 
-def _merge(base: dict, over: dict) -> dict:
+def _check_devices_complete(data: dict, path: str | None) -> None:
+    """After merging: every role names a backend and (by ``kind`` or its own name) a kind."""
+    for role, entry in data.get("devices", {}).items():
+        if "backend" not in entry:
+            raise ConfigError(f"'devices.{role}' in {_where(path)} has no backend = \"...\"; "
+                              "name the backend that drives it (e.g. backend = \"sim\")",
+                              key=f"devices.{role}.backend", path=path)
+        if entry.get("kind", role) not in KINDS:
+            near = _nearest(role, list(KINDS))
+            raise ConfigError(f"device role '{role}' in {_where(path)} is not a device kind, so "
+                              f"it needs kind = \"...\" (one of {', '.join(KINDS)})",
+                              key=f"devices.{role}.kind", path=path, suggestion=near)
+
+
+def _merge(base: dict, over: dict, *, top: bool = True) -> dict:
+    """``over`` merged into a copy of ``base``. At the top level, a device entry that names a
+    different backend replaces the old entry's backend and options (keeping its ``kind``):
+    one backend's options mean nothing to another."""
     out = copy.deepcopy(base)
     for key, value in over.items():
-        if key == "devices" and isinstance(value, dict):
+        if top and key == "devices" and isinstance(value, dict):
             devices = out.setdefault("devices", {})
             for role, entry in value.items():
                 old = devices.get(role)
-                if old is None or entry.get("backend", old.get("backend")) != old.get("backend"):
-                    devices[role] = copy.deepcopy(entry)  # a new backend drops the old options
+                if old is None:
+                    devices[role] = copy.deepcopy(entry)
+                elif entry.get("backend", old.get("backend")) != old.get("backend"):
+                    kept = {"kind": old["kind"]} if "kind" in old else {}
+                    devices[role] = {**kept, **copy.deepcopy(entry)}
                 else:
-                    devices[role] = _merge(old, entry)
+                    devices[role] = _merge(old, entry, top=False)
         elif isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge(out[key], value)
+            out[key] = _merge(out[key], value, top=False)
         else:
             out[key] = copy.deepcopy(value)
     return out
@@ -160,8 +194,13 @@ class Config:
 
     def with_overrides(self, overrides: dict[str, Any]) -> "Config":
         """A copy with ``overrides`` (a nested dict like the file) merged and validated."""
-        _validate(overrides, _SCHEMA, "", "<overrides>")
-        return Config(_merge(self.data, overrides), self.path, self.profile, self.profiles)
+        if "profiles" in overrides:
+            raise ConfigError("overrides cannot contain 'profiles'; select a profile with "
+                              "load_config(profile=...)", key="profiles", path="<overrides>")
+        _validate(overrides, _SCHEMA, "", "<overrides>", top=True)
+        merged = _merge(self.data, overrides)
+        _check_devices_complete(merged, "<overrides>")
+        return Config(merged, self.path, self.profile, self.profiles)
 
 
 _SCHEMA = {k: v for k, v in _default_data().items() if k != "devices"}
@@ -194,7 +233,7 @@ def load_config(path: str | os.PathLike | None = None, profile: str | None = Non
             raise ConfigError(f"config file {spath} is not valid TOML: {exc}", path=spath) from None
         except OSError as exc:
             raise ConfigError(f"cannot read config file {spath}: {exc}", path=spath) from None
-    _validate(file_data, _SCHEMA, "", spath)
+    _validate(file_data, _SCHEMA, "", spath, top=True)
     profiles = file_data.get("profiles", {})
     if not isinstance(profiles, dict):
         raise ConfigError(f"'profiles' in {_where(spath)} must be a table of tables",
@@ -206,7 +245,7 @@ def load_config(path: str | os.PathLike | None = None, profile: str | None = Non
         if "profiles" in table:
             raise ConfigError(f"profiles cannot nest ('profiles.{name}.profiles' in {_where(spath)})",
                               key=f"profiles.{name}.profiles", path=spath)
-        _validate(table, _SCHEMA, "", spath)
+        _validate(table, _SCHEMA, f"profiles.{name}.", spath, top=True)
     merged = _merge(base, {k: v for k, v in file_data.items() if k != "profiles"})
     if profile is not None:
         if profile not in profiles:
@@ -216,26 +255,73 @@ def load_config(path: str | os.PathLike | None = None, profile: str | None = Non
                               f"(defined: {', '.join(sorted(profiles)) or 'none'})",
                               key=f"profiles.{profile}", path=spath, suggestion=near)
         merged = _merge(merged, profiles[profile])
+    _check_devices_complete(merged, spath)
     return Config(merged, spath, profile, tuple(sorted(profiles)))
 
 
+_PLAIN_TYPES = (str, int, float, bool, list, tuple, dict)
+
+
+def _annotation_types(ann: Any) -> tuple[type, ...] | None:
+    """The plain types a parameter annotation allows (``float``, ``str | None``,
+    ``tuple[int, ...]``), or None when it is absent or anything fancier (then unchecked)."""
+    if ann is inspect.Parameter.empty or ann is Any:
+        return None
+    options = typing.get_args(ann) if isinstance(ann, types.UnionType) \
+        or typing.get_origin(ann) is typing.Union else (ann,)
+    out = []
+    for t in options:
+        if t is type(None):
+            out.append(type(None))
+            continue
+        t = typing.get_origin(t) or t
+        if t not in _PLAIN_TYPES:
+            return None
+        out.append(t)
+    return tuple(out)
+
+
 def check_options(cls: type, options: dict[str, Any], where: str, path: str | None) -> None:
-    """Check backend ``options`` against ``cls.__init__``'s keyword parameters and defaults."""
+    """Check backend ``options`` against ``cls.__init__``'s keyword parameters and defaults.
+
+    Unknown names (nearest parameter suggested), values of another type than the default,
+    and required parameters left out raise ConfigError. ``clock`` is injected by
+    :func:`semgpbd.create_device`, never configured. A constructor taking ``**kwargs``
+    accepts any further name, so only its named parameters are checked.
+    """
     try:
-        sig = inspect.signature(cls.__init__)
-    except (TypeError, ValueError):  # pragma: no cover - builtins
+        sig = inspect.signature(cls.__init__, eval_str=True)
+    except (NameError, SyntaxError, TypeError, AttributeError):  # unresolvable annotations
+        try:
+            sig = inspect.signature(cls.__init__)
+        except (TypeError, ValueError):  # pragma: no cover - builtins
+            return
+    except ValueError:  # pragma: no cover - builtins
         return
     params = {n: p for n, p in sig.parameters.items()
               if n != "self" and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
-    if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
-        return
+    open_ended = any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
     valid = [n for n in params if n != "clock"]
+    if "clock" in options:
+        raise ConfigError(f"'{where}.clock' in {_where(path)}: the clock is not a config option "
+                          "(create_device(..., clock=...) injects it)", key=f"{where}.clock", path=path)
     for key, value in options.items():
-        if key not in valid:
+        if key not in params:
+            if open_ended:
+                continue
             raise _unknown(f"{where}.{key}", [f"{where}.{v}" for v in valid], path)
         default = params[key].default
-        if default is not inspect.Parameter.empty and default is not None \
-                and not _type_ok(value, type(default)):
+        has_default = default is not inspect.Parameter.empty and default is not None
+        allowed = _annotation_types(params[key].annotation)
+        if allowed is None and has_default:
+            allowed = (type(default),)
+        if allowed is not None and not any(_type_ok(value, t) for t in allowed):
+            like = f" (like {default!r})" if has_default else ""
             raise ConfigError(f"config key '{where}.{key}' in {_where(path)} must be a "
-                              f"{_type_name(type(default))} (like {default!r}), got {value!r}",
+                              f"{' or '.join(_type_name(t) for t in allowed)}{like}, got {value!r}",
                               key=f"{where}.{key}", path=path)
+    missing = [n for n in valid if params[n].default is inspect.Parameter.empty and n not in options]
+    if missing:
+        raise ConfigError(f"'{where}' in {_where(path)} lacks the required option(s) "
+                          f"{', '.join(missing)} of {cls.__name__}; set {where}.{missing[0]} = ...",
+                          key=f"{where}.{missing[0]}", path=path)

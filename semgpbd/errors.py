@@ -67,11 +67,11 @@ class BackendNotFoundError(SemgpbdError, LookupError):
 class BackendUnavailableError(SemgpbdError, ImportError):
     """The backend is registered but cannot be imported (an optional package is missing).
 
-    ``package`` names what to install.
+    ``package`` names what to install (also set as ImportError's ``name``).
     """
 
     def __init__(self, message: str, *, package: str | None = None) -> None:
-        super().__init__(message)
+        super().__init__(message, name=package)
         self.package = package
 
 

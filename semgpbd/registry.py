@@ -9,8 +9,10 @@ a missing optional package there becomes :class:`BackendUnavailableError` naming
 from __future__ import annotations
 
 import importlib
+import importlib.machinery
 import importlib.util
 import os
+import sys
 import threading
 from dataclasses import dataclass, field
 
@@ -19,7 +21,8 @@ import pluggy
 from semgpbd import hookspecs
 from semgpbd.errors import BackendNotFoundError, BackendUnavailableError
 
-__all__ = ["KINDS", "BackendSpec", "BackendRegistry", "make_plugin_manager", "get_registry"]
+__all__ = ["KINDS", "BackendSpec", "BackendRegistry", "make_plugin_manager", "build_registry",
+           "get_registry"]
 
 #: Device kinds and the interface each one implements (see semgpbd.drivers).
 KINDS: dict[str, str] = {
@@ -31,6 +34,38 @@ KINDS: dict[str, str] = {
     "force": "ForceSensor",
     "teleop": "TeleopInput",
 }
+
+
+def _module_findable(name: str) -> bool:
+    """Whether module ``name`` exists, found without importing it *or its parent packages*.
+
+    ``importlib.util.find_spec("a.b")`` imports ``a`` first; a plugin package whose
+    ``__init__`` pulls in a heavy optional dependency would then be imported just to list it.
+    So walk the packages' search paths instead.
+    """
+    if name in sys.modules:
+        return True
+    top, _, rest = name.partition(".")
+    try:
+        spec = importlib.util.find_spec(top)
+    except (ImportError, ValueError):
+        return False
+    if spec is None:
+        return False
+    for part in rest.split(".") if rest else ():
+        parent = sys.modules.get(spec.name)
+        locations = getattr(parent, "__path__", None) or spec.submodule_search_locations
+        if locations is None:  # a plain module has no submodules
+            return False
+        spec = importlib.machinery.PathFinder.find_spec(f"{spec.name}.{part}", list(locations))
+        if spec is None:
+            return False
+    return True
+
+
+def _check_kind(kind: str) -> None:
+    if kind not in KINDS:
+        raise ValueError(f"unknown device kind {kind!r}; expected one of {sorted(KINDS)}")
 
 
 @dataclass(frozen=True)
@@ -51,14 +86,11 @@ class BackendSpec:
     def availability(self) -> tuple[bool, str]:
         """(available, reason): checks the required modules without importing them."""
         for mod in self.requires:
-            if importlib.util.find_spec(mod) is None:
+            if not _module_findable(mod):
                 return False, f"needs the Python package providing '{mod}' (pip install {mod})"
         module = self.target.partition(":")[0]
-        try:
-            if importlib.util.find_spec(module) is None:
-                return False, f"module {module!r} not found"
-        except ModuleNotFoundError as exc:
-            return False, f"module {module!r} not found ({exc})"
+        if not _module_findable(module):
+            return False, f"module {module!r} not found (plugin {self.plugin} not installed or broken)"
         return True, ""
 
 
@@ -72,10 +104,16 @@ class BackendRegistry:
     def add(self, kind: str, name: str, target: str, *, requires: tuple[str, ...] | list[str] = (),
             description: str = "") -> None:
         """Register ``kind/name`` implemented by ``target`` ("module:Class")."""
-        if kind not in KINDS:
-            raise ValueError(f"unknown device kind {kind!r}; expected one of {sorted(KINDS)}")
-        if ":" not in target:
+        _check_kind(kind)
+        if not isinstance(name, str) or not name or "/" in name or name != name.strip() \
+                or any(c.isspace() for c in name):
+            raise ValueError(f"backend name must be a non-empty word without '/' or spaces "
+                             f"(like 'sim' or 'kuka-sunrise'), got {name!r}")
+        module_name, sep, attr = target.partition(":") if isinstance(target, str) else ("", "", "")
+        if not (sep and module_name and attr and ":" not in attr):
             raise ValueError(f"backend target must be 'module:Class', got {target!r}")
+        if isinstance(requires, str):  # requires="bleak" must not become ('b', 'l', 'e', ...)
+            requires = (requires,)
         key = (kind, name)
         if key in self._specs and self._specs[key].target != target:
             raise ValueError(
@@ -86,10 +124,14 @@ class BackendRegistry:
 
     def specs(self, kind: str | None = None) -> list[BackendSpec]:
         """Registered backends (of one kind), sorted by full name."""
+        if kind is not None:
+            _check_kind(kind)
         return sorted((s for s in self._specs.values() if kind is None or s.kind == kind),
                       key=lambda s: s.full_name)
 
     def get(self, kind: str, name: str) -> BackendSpec:
+        """The spec of ``kind/name``; BackendNotFoundError listing the known names."""
+        _check_kind(kind)
         try:
             return self._specs[(kind, name)]
         except KeyError:
@@ -103,7 +145,7 @@ class BackendRegistry:
         """Import and return the backend class; missing packages → BackendUnavailableError."""
         spec = self.get(kind, name)
         for mod in spec.requires:
-            if importlib.util.find_spec(mod) is None:
+            if not _module_findable(mod):
                 raise BackendUnavailableError(
                     f"backend {spec.full_name} needs the Python package '{mod}', which is not "
                     f"installed; pip install {mod}", package=mod)
@@ -115,6 +157,11 @@ class BackendRegistry:
             raise BackendUnavailableError(
                 f"backend {spec.full_name} cannot be imported: module '{missing}' is missing; "
                 f"pip install {missing.split('.')[0]}", package=missing.split(".")[0]) from exc
+        except ImportError as exc:  # installed but broken: a missing shared library, a bad version
+            raise BackendUnavailableError(
+                f"backend {spec.full_name} cannot be imported from {module_name!r}: {exc}; "
+                f"reinstall or upgrade the package it names",
+                package=(exc.name or module_name).split(".")[0]) from exc
         try:
             return getattr(module, attr)
         except AttributeError:
@@ -126,7 +173,9 @@ class BackendRegistry:
 def make_plugin_manager(*, load_entrypoints: bool = True, plugins: tuple = ()) -> pluggy.PluginManager:
     """A fresh plugin manager with semgpbd's hookspecs; loads the ``semgpbd`` entry points.
 
-    ``SEMGPBD_DISABLE_PLUGINS`` = ``1``/``all`` skips entry points; a comma list skips those names.
+    ``SEMGPBD_DISABLE_PLUGINS`` = ``1``/``all``/``true``/``yes`` skips entry points; a comma
+    list skips those names; unset, empty, ``0``/``false``/``no`` loads them all. ``plugins`` are
+    registered first (a test can pass an object named like an entry point to stand in for it).
     """
     pm = pluggy.PluginManager(hookspecs.PROJECT)
     pm.add_hookspecs(hookspecs)
@@ -136,6 +185,8 @@ def make_plugin_manager(*, load_entrypoints: bool = True, plugins: tuple = ()) -
         disabled = os.environ.get("SEMGPBD_DISABLE_PLUGINS", "").strip()
         if disabled.lower() in ("1", "all", "true", "yes"):
             pass
+        elif disabled.lower() in ("", "0", "false", "no", "none"):
+            pm.load_setuptools_entrypoints(hookspecs.PROJECT)
         else:
             for name in filter(None, (x.strip() for x in disabled.split(","))):
                 pm.set_blocked(name)
@@ -147,10 +198,18 @@ def make_plugin_manager(*, load_entrypoints: bool = True, plugins: tuple = ()) -
 def build_registry(pm: pluggy.PluginManager) -> BackendRegistry:
     """Ask every registered plugin for its backends."""
     reg = BackendRegistry()
+    args = {"registry": reg}
+    # One call per plugin (rather than one hook call) so each spec records its plugin's name.
+    # Called the way pluggy would: only the arguments the impl asks for; wrappers have no
+    # registrations of their own.
     for impl in pm.hook.semgpbd_register_backends.get_hookimpls():
+        if impl.hookwrapper or impl.wrapper:
+            continue
         reg._current_plugin = impl.plugin_name
-        impl.function(registry=reg)
-    reg._current_plugin = "<direct>"
+        try:
+            impl.function(*(args[a] for a in impl.argnames))
+        finally:
+            reg._current_plugin = "<direct>"
     return reg
 
 

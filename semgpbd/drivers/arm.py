@@ -29,8 +29,9 @@ class Pose:
     orientation: np.ndarray
 
     def __post_init__(self) -> None:
-        p = np.asarray(self.position, dtype=float)
-        q = np.asarray(self.orientation, dtype=float)
+        # copies: a Pose is a value, it must not change when the caller's buffer does
+        p = np.array(self.position, dtype=float)
+        q = np.array(self.orientation, dtype=float)
         if p.shape != (3,) or q.shape != (4,):
             raise ValueError(f"Pose needs position shape (3,) and quaternion shape (4,), got "
                              f"{p.shape} and {q.shape}")
@@ -82,6 +83,8 @@ class RobotArm(Device):
         """Cartesian impedance set-point: ``stiffness`` [6] (N/m, N·m/rad) and ``damping`` [6]
         (N·s/m, N·m·s/rad), both ≥ 0."""
         self._require_open()
+        if not isinstance(pose, Pose):
+            raise TypeError(f"command() needs a Pose, got {type(pose).__name__}")
         k = np.asarray(stiffness, dtype=float)
         d = np.asarray(damping, dtype=float)
         for name, v in (("stiffness", k), ("damping", d)):

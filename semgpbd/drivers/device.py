@@ -28,7 +28,13 @@ def open_devices() -> list["Device"]:
 
 
 def check_finite(name: str, value: float, lo: float | None = None, hi: float | None = None) -> float:
-    """Return ``float(value)`` or raise ValueError naming ``name`` and the valid range."""
+    """Return ``float(value)`` or raise ValueError naming ``name`` and the valid range.
+
+    Strings and booleans are refused: ``move("0.01", ...)`` or ``set_intensity(True)`` is a
+    caller's mistake, not a number.
+    """
+    if isinstance(value, (str, bytes, bool)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -53,7 +59,9 @@ class DeviceInfo:
 
 @dataclass(frozen=True)
 class Health:
-    """Link health: ``last_sample_age_s`` is None before the first sample."""
+    """Link health. ``last_sample_age_s``: time (s, by the device's ``clock``) since the last
+    sample arrived, None before the first; ``dropped``: samples missing from the sequence
+    numbering; ``sequence_gaps``: how many times it jumped; ``errors``: bad chunks/frames."""
 
     connected: bool
     last_sample_age_s: float | None
@@ -145,6 +153,11 @@ class Device(ABC):
                                     "or use it as a context manager")
 
     def _note_samples(self, n: int, t: float | None = None) -> None:
+        """Count ``n`` samples that arrived at ``t`` (s, by ``self.clock``; default now).
+
+        Pass ``t`` only when it is on ``self.clock``'s time base: device timestamps (time
+        since the armband powered on, a sim's own time) would make the age meaningless.
+        """
         self._samples += n
         self._last_sample_t = self.clock.now() if t is None else t
 

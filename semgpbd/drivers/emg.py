@@ -84,18 +84,23 @@ class EmgSource(Device):
             raise NotConnectedError(f"emg/{self.backend}: call start() before read()")
         timeout = check_finite("timeout", timeout, 0.0)
         chunk = self._read(timeout)
+        if not (isinstance(chunk, EmgChunk) and isinstance(chunk.data, np.ndarray)
+                and isinstance(chunk.t, np.ndarray)):
+            self._errors += 1
+            raise ProtocolError(f"emg/{self.backend} returned {chunk!r} from _read(); expected an "
+                                "EmgChunk of numpy arrays")
         data = chunk.data
         if data.ndim != 2 or data.shape[1] != self.channels or chunk.t.shape != (data.shape[0],):
             self._errors += 1
             raise ProtocolError(
                 f"emg/{self.backend} produced a chunk of shape {data.shape} with {chunk.t.shape} "
                 f"timestamps; expected [n, {self.channels}] and [n]")
-        if self._next_seq is not None and chunk.sequence != self._next_seq:
-            self._gaps += 1
-            self._dropped += max(0, chunk.sequence - self._next_seq)
-        self._next_seq = chunk.sequence + len(chunk)
-        if len(chunk):
-            self._note_samples(len(chunk), float(chunk.t[-1]))
+        if len(chunk):  # an empty chunk carries no samples, so no sequence to check
+            if self._next_seq is not None and chunk.sequence != self._next_seq:
+                self._gaps += 1
+                self._dropped += max(0, chunk.sequence - self._next_seq)
+            self._next_seq = chunk.sequence + len(chunk)
+            self._note_samples(len(chunk))  # arrival by self.clock: chunk.t is the source's clock
         return chunk
 
     def _close(self) -> None:

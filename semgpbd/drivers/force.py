@@ -30,7 +30,7 @@ class ForceSensor(Device):
         """Latest wrench; waits at most ``timeout`` s."""
         self._require_open()
         w = self._read(check_finite("timeout", timeout, 0.0))
-        self._note_samples(1, w.t)
+        self._note_samples(1)  # arrival time by self.clock; w.t may be the sensor's own clock
         return w
 
     def tare(self, timeout: float = 1.0) -> None:

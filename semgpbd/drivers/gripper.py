@@ -90,8 +90,12 @@ class Gripper(Device):
 
     def _check_width_speed(self, width: float, speed: float) -> tuple[float, float]:
         lim = self.limits
-        return (check_finite("width (m)", width, 0.0, lim.max_width),
-                check_finite("speed (m/s)", speed, lim.min_speed, lim.max_speed))
+        w = check_finite("width (m)", width, 0.0, lim.max_width)
+        v = check_finite("speed (m/s)", speed, lim.min_speed, lim.max_speed)
+        if v <= 0.0:  # a move at zero speed never ends
+            raise ValueError(f"speed (m/s) must be > 0 and in [{lim.min_speed}, {lim.max_speed}], "
+                             f"got {speed!r}")
+        return w, v
 
     @abstractmethod
     def _home(self, timeout: float) -> None: ...

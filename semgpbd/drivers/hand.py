@@ -36,8 +36,9 @@ class RobotHand(Device):
         lo, hi = self.joint_limits
         if q.shape != (len(self.joint_names),) or not np.all(np.isfinite(q)):
             raise ValueError(f"joint references must be {len(self.joint_names)} finite values, got {q!r}")
-        if np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9):
-            bad = int(np.argmax((q < lo) | (q > hi)))
+        outside = (q < lo - 1e-9) | (q > hi + 1e-9)  # same tolerance to find the culprit
+        if np.any(outside):
+            bad = int(np.argmax(outside))
             raise ValueError(f"joint {self.joint_names[bad]} reference {q[bad]:.3f} rad outside "
                              f"[{lo[bad]:.3f}, {hi[bad]:.3f}]")
         self._set_joint_references(q)

@@ -29,7 +29,7 @@ class TeleopInput(Device):
         """Latest twist and buttons; waits at most ``timeout`` s."""
         self._require_open()
         s = self._read(check_finite("timeout", timeout, 0.0))
-        self._note_samples(1, s.t)
+        self._note_samples(1)  # arrival time by self.clock; s.t may be the device's own clock
         return s
 
     @abstractmethod

@@ -31,22 +31,45 @@ class Address:
     raw: str
 
 
+_FORMS = ("tcp://127.0.0.1:1000, serial:///dev/ttyUSB0?baud=115200, ble://AA:BB:CC:DD:EE:FF, "
+          "can://virtual/0")
+
+
 def parse_address(url: str) -> Address:
-    """Parse ``scheme://host:port/path?k=v``; ValueError naming the accepted forms."""
+    """Parse ``scheme://host:port/path?k=v``; ValueError naming the accepted forms.
+
+    ``tcp`` needs a host and a port, ``serial`` a device path, ``ble`` a device address (a MAC,
+    or the UUID macOS reports), ``can`` an interface (``can://socketcan/can0``). Other schemes
+    (pyserial's ``loop://``, ``socket://``, ...) are parsed but not checked.
+    """
     if not isinstance(url, str) or "://" not in url:
-        raise ValueError(f"device address must be a URL like tcp://127.0.0.1:1000, "
-                         f"serial:///dev/ttyUSB0?baud=115200, ble://AA:BB:CC:DD:EE:FF; got {url!r}")
-    scheme = url.split("://", 1)[0].lower()
+        raise ValueError(f"device address must be a URL like {_FORMS}; got {url!r}")
+    scheme, rest = url.split("://", 1)
+    scheme = scheme.lower()
+    if not scheme or not (scheme[0].isalpha() and all(c.isalnum() or c in "+-." for c in scheme)):
+        raise ValueError(f"device address {url!r} has no valid scheme; expected one like {_FORMS}")
     if scheme == "ble":  # a MAC address is not host:port
-        rest = url.split("://", 1)[1]
-        return Address(scheme, rest.split("?")[0], None, "", {}, url)
+        ident, _, query = rest.partition("?")
+        ident = ident.rstrip("/")
+        if not ident:
+            raise ValueError(f"ble address needs a device address, like ble://AA:BB:CC:DD:EE:FF; got {url!r}")
+        q = {k: v[-1] for k, v in parse_qs(query).items()}
+        return Address(scheme, ident, None, "", q, url)
     parts = urlsplit(url)
     q = {k: v[-1] for k, v in parse_qs(parts.query).items()}
     try:
         port = parts.port
     except ValueError:
-        raise ValueError(f"bad port in device address {url!r}") from None
-    return Address(scheme, parts.hostname or "", port, parts.path, q, url)
+        raise ValueError(f"bad port in device address {url!r}; expected an integer 0..65535") from None
+    host = parts.hostname or ""
+    if scheme == "tcp" and (not host or port is None):
+        raise ValueError(f"tcp address needs a host and a port, like tcp://192.168.1.20:1000; got {url!r}")
+    if scheme == "serial" and not (parts.path or parts.netloc):
+        raise ValueError(f"serial address needs a device, like serial:///dev/ttyUSB0?baud=115200; got {url!r}")
+    if scheme == "can" and not host:
+        raise ValueError(f"can address needs an interface, like can://virtual/0 or can://socketcan/can0; "
+                         f"got {url!r}")
+    return Address(scheme, host, port, parts.path, q, url)
 
 
 class ByteTransport(ABC):
@@ -60,14 +83,22 @@ class ByteTransport(ABC):
         """Up to ``n`` bytes, at least one; DeviceTimeoutError when none arrive in time."""
 
     def read_exact(self, n: int, timeout: float = 1.0) -> bytes:
-        """Exactly ``n`` bytes within ``timeout`` s in total."""
+        """Exactly ``n`` bytes within ``timeout`` s in total.
+
+        On timeout the message says how many bytes did arrive (they are discarded: the
+        stream is out of step, so the caller should resynchronise or reconnect).
+        """
         deadline = time.monotonic() + timeout
         buf = bytearray()
         while len(buf) < n:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise DeviceTimeoutError(f"wanted {n} bytes within {timeout:.3f} s, got {len(buf)}")
-            buf += self.read(n - len(buf), left)
+            try:
+                buf += self.read(n - len(buf), left)
+            except DeviceTimeoutError as exc:
+                raise DeviceTimeoutError(f"wanted {n} bytes within {timeout:.3f} s, got "
+                                         f"{len(buf)}: {exc}") from exc
         return bytes(buf)
 
     @abstractmethod
@@ -96,7 +127,9 @@ class SerialTransport(ByteTransport):
 
     def write(self, data: bytes, timeout: float = 1.0) -> None:
         try:
-            self._port.write_timeout = timeout
+            timeout = max(0.0, timeout)
+            if self._port.write_timeout != timeout:
+                self._port.write_timeout = timeout
             self._port.write(data)
             self._port.flush()
         except self._serial.SerialTimeoutException as exc:
@@ -106,7 +139,9 @@ class SerialTransport(ByteTransport):
 
     def read(self, n: int, timeout: float = 1.0) -> bytes:
         try:
-            self._port.timeout = timeout
+            timeout = max(0.0, timeout)
+            if self._port.timeout != timeout:  # setting it reconfigures the port (a syscall)
+                self._port.timeout = timeout
             data = self._port.read(n)
         except (self._serial.SerialException, OSError, TypeError) as exc:
             raise NotConnectedError(f"serial port {self.url} failed on read: {exc}") from exc
@@ -139,7 +174,7 @@ class TcpTransport(ByteTransport):
         if self._closed:
             raise NotConnectedError(f"tcp://{self.host}:{self.port} is closed")
         try:
-            self._sock.settimeout(timeout)
+            self._sock.settimeout(max(timeout, 1e-6))
             self._sock.sendall(data)
         except socket.timeout as exc:
             raise DeviceTimeoutError(f"send to tcp://{self.host}:{self.port} timed out") from exc
@@ -173,10 +208,16 @@ def open_transport(url: str, timeout: float = 2.0, default_baud: int = 115200) -
     """Open the transport a device URL names (tcp://, serial://, loop://, socket://, a path)."""
     addr = parse_address(url) if "://" in url else None
     if addr is not None and addr.scheme == "tcp":
-        if addr.port is None:
-            raise ValueError(f"tcp address needs a port, got {url!r}")
         return TcpTransport(addr.host, addr.port, timeout)
     if addr is not None and addr.scheme == "serial":
-        baud = int(addr.query.get("baud", default_baud))
-        return SerialTransport(addr.path, baud, timeout)
+        try:
+            baud = int(addr.query.get("baud", default_baud))
+        except ValueError:
+            raise ValueError(f"baud in {url!r} must be an integer, like ?baud=1000000") from None
+        # serial://COM3 puts the port in the host part; take it as written (not lowercased)
+        device = addr.path or urlsplit(url).netloc
+        return SerialTransport(device, baud, timeout)
+    if addr is not None and addr.scheme in ("ble", "can"):
+        raise ValueError(f"{url!r} is not a byte stream; {addr.scheme} devices are opened by their "
+                         f"backend through the {addr.scheme.upper()} transport, not open_transport()")
     return SerialTransport(url, default_baud, timeout)  # loop://, socket://, spy://, /dev/pts/N

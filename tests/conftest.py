@@ -1,0 +1,41 @@
+"""Suite-wide fixtures.
+
+``_no_leaked_devices`` (autouse) fails a test that leaves a device open, in the style of
+python-can's leaked-bus check: only devices opened *during* the test count, so devices held
+open by module- or session-scoped fixtures (set up before it) are left alone. A test that
+means to leave one open marks itself ``@pytest.mark.allow_open_devices``.
+"""
+
+from __future__ import annotations
+
+import weakref
+
+import pytest
+
+from semgpbd.drivers.device import open_devices
+
+pytest_plugins = ("pytester",)  # tests/unit/foundation/test_leak_check.py runs this file's check
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers", "allow_open_devices: the test may leave devices open (no leak check)")
+
+
+@pytest.fixture(autouse=True)
+def _no_leaked_devices(request: pytest.FixtureRequest):
+    before = weakref.WeakSet(open_devices())  # weak: the check must not keep devices alive
+    yield
+    if request.node.get_closest_marker("allow_open_devices"):
+        return
+    leaked = [d for d in open_devices() if d not in before]
+    if not leaked:
+        return
+    names = ", ".join(repr(d) for d in leaked)
+    for d in leaked:
+        try:
+            d.close()
+        except Exception:  # closing a broken device must not hide the leak report
+            pass
+    pytest.fail(f"test left {len(leaked)} device(s) open: {names}; close them (use 'with ...')",
+                pytrace=False)
