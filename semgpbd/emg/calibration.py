@@ -131,17 +131,23 @@ def check_recording(raw: np.ndarray, sample_rate: float, phases: Sequence[Phase]
         raise CalibrationError(f"channel {c} is flat (std {std[c] * 1e6:.3f} µV < "
                                f"{settings.flat_v * 1e6:.1f} µV): check that electrode's skin contact")
     n = x.shape[0]
+    at_rail = np.zeros(x.shape[1], dtype=int)
     for c in range(x.shape[1]):
         col = x[:, c]
         if full_scale_v is not None:
-            at_rail = np.count_nonzero(np.abs(col) >= 0.999 * full_scale_v)
+            at_rail[c] = np.count_nonzero(np.abs(col) >= 0.999 * full_scale_v)
         else:  # unknown range: a clipped ADC repeats its extreme value exactly
-            at_rail = max(np.count_nonzero(col == col.max()), np.count_nonzero(col == col.min()))
-            at_rail = at_rail if at_rail >= 5 else 0
-        if at_rail > settings.saturation_fraction * n:
-            raise CalibrationError(f"channel {c} is saturated: {at_rail} of {n} samples "
-                                   f"({100 * at_rail / n:.2f} %) sit at the ADC limit; lower the gain "
-                                   "or move the armband, then record again")
+            hits = max(np.count_nonzero(col == col.max()), np.count_nonzero(col == col.min()))
+            at_rail[c] = hits if hits >= 5 else 0
+    bad = np.flatnonzero(at_rail > settings.saturation_fraction * n)
+    if bad.size:
+        c = int(bad[np.argmax(at_rail[bad])])
+        others = [int(b) for b in bad if b != c]
+        also = f" (also saturated: channel{'s' if len(others) > 1 else ''} " \
+               f"{', '.join(map(str, others))})" if others else ""
+        raise CalibrationError(f"channel {c} is saturated: {at_rail[c]} of {n} samples "
+                               f"({100 * at_rail[c] / n:.2f} %) sit at the ADC limit{also}; lower "
+                               "the gain or move the armband, then record again")
     return x
 
 

@@ -48,7 +48,7 @@ def test_closure_scaling_maps_relaxed_range_to_half_unit(calibration, protocol_r
 
     rec = protocol_recording
     _, est = EmgPipeline(calibration).update(rec.raw)
-    t = np.arange(len(est)) / rec.sample_rate
+    t = np.arange(len(est.cc)) / rec.sample_rate
     closed = np.zeros(len(t), bool)
     opened = np.zeros(len(t), bool)
     for p in rec.phases:
@@ -84,9 +84,11 @@ def test_refuses_saturated_channel(protocol_recording):
 def test_refuses_saturation_against_known_full_scale(protocol_recording):
     rec = protocol_recording
     raw = rec.raw.copy()
-    fs_v = 0.5 * np.abs(raw[:, 5]).max()
-    raw[:, 5] = np.clip(raw[:, 5], -fs_v, fs_v)
-    with pytest.raises(CalibrationError, match="channel 5 is saturated"):
+    fs_v = 0.5 * np.abs(raw).max()
+    counts = (np.abs(raw) >= 0.999 * fs_v).sum(axis=0)
+    worst = int(np.argmax(counts))
+    raw = np.clip(raw, -fs_v, fs_v)  # an ADC whose range is too small for this subject
+    with pytest.raises(CalibrationError, match=f"channel {worst} is saturated"):
         fit_calibration(raw, rec.sample_rate, rec.phases, full_scale_v=float(fs_v))
 
 
