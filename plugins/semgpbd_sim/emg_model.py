@@ -1,0 +1,566 @@
+"""Synthetic 8-channel forearm sEMG from a motor-unit model (seed 000 §II-C2).
+
+Seed 000 §II-C2 simulates forearm sEMG by motor-unit recruitment on an activation threshold,
+IPFM pulse trains, MUAPs picked up by differential electrodes, and a sum over the forearm's
+muscles. This module is a compact, streaming version of that chain:
+
+1. **Neural drives** (seed 000 eqs. 5-6): hand closure ``c`` and commanded co-contraction
+   ``cc`` map to an extension and a flexion drive with ``min(h_ext, h_flex) == cc``
+   (:func:`drives`).
+2. **Motor-unit pools** (Fuglevand, Winter & Patla 1993): each muscle is a pool of 100-120
+   MUs with exponentially spaced recruitment thresholds (RR = 30) and the rate-coding law
+   ``FR = g_e (E - RTE) + MFR`` capped at a peak rate that falls from 35 to 25 Hz across
+   the pool (:class:`MotorUnitPool`).
+3. **IPFM firing** (Bayly 1968): every MU integrates its rate and fires when the integral
+   reaches a threshold jittered per spike (CV 0.2, the ISI variability of Fuglevand 1993).
+   The integrators carry state across calls; phases are kept as fixed-point integers and
+   the jitter is a counter-based random function of (MU, spike number), so the spike trains
+   are bit-identical however the stream is chunked.
+4. **MUAPs and volume conductor**: the MUs of a muscle are grouped into a few depth classes;
+   a class shares one MUAP shape (a mix of the first and second Hermite-Rodriguez functions,
+   Lo Conte et al. 1994, widening with depth, 10-20 ms long) and one gain per electrode
+   (decaying with depth and with the arc distance to each of 8 bipolar electrodes around the
+   forearm). Each class's amplitude-weighted spike train is FIR-filtered with its MUAP
+   (history carried across calls) and mixed to the channels.
+5. **Interference**: a mains residual (50/60 Hz plus 3rd and 5th harmonics, slowly drifting
+   amplitude) and white amplifier noise.
+
+Levels follow the notes in ``/work/shared/notes/emg-simulation.md``: the overall scale is set
+per subject so that the strongest channel's RMS at maximum co-contraction is 0.3-0.55 mV
+(times ``gain``), rest is a few µV. Output is in volts, float32, shape [n, 8].
+
+Angles: 0° is the dorsal midline of the forearm (over the finger extensor EDC), positive
+towards the ulna; channel k sits at ``k * 45° + electrode_shift_deg``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy.special import ndtri
+
+from semgpbd.drivers.device import check_finite
+
+__all__ = [
+    "A_EXT", "A_FLEX", "N_CHANNELS", "Muscle", "FOREARM_MUSCLES", "MotorUnitPool", "drives",
+    "hermite_rodriguez_muap", "ForearmEmgModel",
+]
+
+#: Fuglevand 1993 recruitment range, minimum firing rate (Hz), rate-coding gain (Hz per unit
+#: excitation), first unit's peak rate (Hz) and peak-rate fall across the pool (Hz).
+RR = 30.0
+MFR_HZ = 8.0
+G_E = 1.0
+PFR1_HZ = 35.0
+PFRD_HZ = 10.0
+#: ISI coefficient of variation (Fuglevand 1993: Gaussian ISIs, CV 0.2)
+ISI_CV = 0.2
+#: IPFM thresholds are clipped to 1 ± 2.5 CV so an ISI is never shorter than half its mean
+THETA_MIN, THETA_MAX = 1.0 - 2.5 * ISI_CV, 1.0 + 2.5 * ISI_CV
+
+#: drive needed to hold the relaxed hand closed (flexors) and open (extensors, weaker)
+A_FLEX = 0.3
+A_EXT = 0.25
+
+N_CHANNELS = 8
+#: skin radius of a forearm of 25 cm circumference (mm)
+FOREARM_RADIUS_MM = 40.0
+#: amplitude decay with depth (mm): "roughly exponential, a decay constant of a few mm"
+DEPTH_DECAY_MM = 6.0
+#: lateral pickup of a bipolar electrode: decay length (mm) at the skin, widening with depth
+LATERAL_DECAY_MM = 10.0
+LATERAL_WIDENING = 0.6
+#: largest / smallest MUAP amplitude within a pool (amplitude grows with MU size)
+AMPLITUDE_RANGE = 12.0
+#: strongest channel's RMS at maximum co-contraction, before ``gain`` (V); per-subject factor
+#: drawn in [0.75, 1.35] puts it at 0.3-0.55 mV (forearm RMS at MVC: 0.1-1 mV)
+MVC_RMS_V = 0.4e-3
+#: the motor-unit part runs at >= 1 kHz; slower output rates subsample it without an
+#: anti-alias filter, as the 200 Hz Myo armband does
+MIN_INTERNAL_RATE_HZ = 1000.0
+#: IPFM phase fixed-point scale (one threshold unit = 2**32)
+_FIX = float(2 ** 32)
+#: internal samples processed per step (bounds memory; results do not depend on it)
+_PIECE = 2048
+_NOISE_BLOCK = 4096
+
+
+@dataclass(frozen=True)
+class Muscle:
+    """One extrinsic hand muscle as seen in a proximal forearm cross-section.
+
+    ``group`` is "ext" or "flex" (which neural drive it follows); ``angle_deg`` its centre
+    around the forearm (0° dorsal midline, + towards the ulna); ``depth_mm`` the centre depth
+    below the subcutaneous fat; ``width_deg`` its angular extent; ``weight`` its share of
+    the group's drive (1 = the drive's full excitation range).
+    """
+
+    name: str
+    group: str
+    angle_deg: float
+    depth_mm: float
+    width_deg: float
+    weight: float
+
+    def __post_init__(self) -> None:
+        if self.group not in ("ext", "flex"):
+            raise ValueError(f"Muscle.group must be 'ext' or 'flex', got {self.group!r}")
+
+
+#: Seven extrinsic hand muscles: finger and wrist extensors dorsally, flexors volarly, the
+#: deep finger flexor (FDP) under the superficial one.
+FOREARM_MUSCLES: tuple[Muscle, ...] = (
+    Muscle("EDC", "ext", 0.0, 6.0, 30.0, 1.0),
+    Muscle("ECU", "ext", 60.0, 6.0, 20.0, 0.8),
+    Muscle("ECR", "ext", -55.0, 7.0, 25.0, 0.8),
+    Muscle("FDS", "flex", 180.0, 9.0, 35.0, 1.0),
+    Muscle("FDP", "flex", 145.0, 14.0, 35.0, 1.0),
+    Muscle("FCU", "flex", 115.0, 6.0, 20.0, 0.8),
+    Muscle("FCR", "flex", -140.0, 6.0, 20.0, 0.8),
+)
+
+
+def drives(closure, cc, *, a_ext: float = A_EXT, a_flex: float = A_FLEX) -> tuple[np.ndarray, np.ndarray]:
+    """Neural drives ``(h_ext, h_flex)`` in [0, 1] for hand closure and co-contraction.
+
+    ``closure`` in [0, 1] (0 open, 1 closed) and ``cc`` in [0, 1], array-like of one shape.
+    With ``d = closure - 0.5``: ``h_flex = cc + (1 - cc) a_flex max(0, 2d)`` (holding the
+    hand closed needs the flexors) and ``h_ext = cc + (1 - cc) a_ext max(0, -2d)`` (holding
+    it open needs the weaker extensors). Only one term is non-zero at a time, so
+    ``min(h_ext, h_flex) == cc``: the CC-level of seed 000 eq. 5 is exactly the command.
+    """
+    c = np.asarray(closure, dtype=np.float64)
+    k = np.asarray(cc, dtype=np.float64)
+    d = c - 0.5
+    free = 1.0 - k
+    h_flex = k + free * a_flex * np.maximum(0.0, 2.0 * d)
+    h_ext = k + free * a_ext * np.maximum(0.0, -2.0 * d)
+    return h_ext, h_flex
+
+
+class MotorUnitPool:
+    """Recruitment and rate coding of one muscle's motor-unit pool (Fuglevand 1993).
+
+    Units ``i = 1..n`` have thresholds ``RTE_i = exp(ln(RR) i / n)`` and peak rates
+    ``PFR_i = PFR1 - PFRD RTE_i / RTE_n``; at excitation ``E`` a recruited unit fires at
+    ``min(g_e (E - RTE_i) + MFR, PFR_i)``. ``e_max`` is the excitation at which the last
+    unit reaches its peak rate.
+    """
+
+    def __init__(self, n: int, *, rr: float = RR, mfr_hz: float = MFR_HZ, g_e: float = G_E,
+                 pfr1_hz: float = PFR1_HZ, pfrd_hz: float = PFRD_HZ) -> None:
+        if int(n) != n or n < 1:
+            raise ValueError(f"MotorUnitPool needs n >= 1 units, got {n!r}")
+        self.n = int(n)
+        self.mfr_hz = float(mfr_hz)
+        self.g_e = float(g_e)
+        i = np.arange(1, self.n + 1)
+        self.rte: np.ndarray = np.exp(math.log(rr) * i / self.n)
+        self.pfr: np.ndarray = pfr1_hz - pfrd_hz * self.rte / self.rte[-1]
+        self.e_max: float = float(self.rte[-1] + (self.pfr[-1] - self.mfr_hz) / self.g_e)
+
+    def rates(self, excitation) -> np.ndarray:
+        """Firing rates (Hz) of every unit at ``excitation`` (shape [..., n]); 0 = not recruited."""
+        e = np.asarray(excitation, dtype=np.float64)[..., None]
+        fr = np.minimum(self.g_e * (e - self.rte) + self.mfr_hz, self.pfr)
+        return np.where(e >= self.rte, fr, 0.0)
+
+
+def hermite_rodriguez_muap(t: np.ndarray, width_s: float, mix: float) -> np.ndarray:
+    """A surface MUAP of unit peak: ``mix`` HR1 + (1 - mix) HR2 (Lo Conte et al. 1994).
+
+    ``HR1(x) = x exp(-x²)`` (biphasic) and ``HR2(x) = (1 - 2x²) exp(-x²)`` (triphasic), with
+    ``x = t / width_s``; both are normalised to unit energy before mixing. Both have zero
+    mean, as a bipolar (differential) pickup requires. ``width_s`` 2-4 ms gives 10-20 ms long
+    potentials with most power at 50-150 Hz.
+    """
+    x = np.asarray(t, dtype=np.float64) / width_s
+    g = np.exp(-x * x)
+    hr1 = x * g
+    hr2 = (1.0 - 2.0 * x * x) * g
+    hr1 /= np.sqrt(np.sum(hr1 ** 2)) or 1.0
+    hr2 /= np.sqrt(np.sum(hr2 ** 2)) or 1.0
+    w = mix * hr1 + (1.0 - mix) * hr2
+    w -= w.mean()
+    return w / np.max(np.abs(w))
+
+
+def _splitmix64(x: np.ndarray) -> np.ndarray:
+    """The splitmix64 finaliser (Steele, Lea & Flood 2014) on a uint64 array (wraps mod 2**64)."""
+    z = x + np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+def _check_unit_interval(name: str, x) -> np.ndarray:
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D array of samples, got shape {a.shape}")
+    if a.size and not np.all((a >= 0.0) & (a <= 1.0)):
+        bad = a[~((a >= 0.0) & (a <= 1.0))][0]
+        raise ValueError(f"{name} must be finite and in [0, 1], got {bad!r}")
+    return a
+
+
+class ForearmEmgModel:
+    """A seeded, streaming synthetic forearm sEMG generator (seed 000 §II-C2).
+
+    The seed draws the subject: muscle positions and depths (±), fat thickness, pool sizes
+    (100-120 MUs), MU amplitudes, depth classes, MUAP shapes, mains residual and noise.
+    ``electrode_shift_deg`` rotates the armband; ``gain`` scales the EMG (not the noise),
+    ``mains_hz`` is 50 or 60, ``mains_uv`` the mains residual amplitude (µV, per channel
+    ×0.5-1.5), ``noise_uv`` the amplifier noise RMS (µV). ``sample_rate`` in [100, 10000] Hz;
+    below 1 kHz (e.g. the 200 Hz "Myo-like" mode) the motor-unit part runs at a multiple of
+    it and is subsampled without anti-aliasing.
+
+    ``record_spikes`` keeps every firing for :meth:`spike_times` (tests; memory grows).
+
+    :meth:`generate` continues seamlessly from the previous call: the same seed and inputs
+    give the same samples whether produced in one call or in many of any sizes.
+    """
+
+    channels: int = N_CHANNELS
+
+    def __init__(self, *, seed: int = 0, sample_rate: float = 1000.0, electrode_shift_deg: float = 0.0,
+                 gain: float = 1.0, mains_hz: float = 50.0, mains_uv: float = 5.0, noise_uv: float = 2.0,
+                 muscles: Sequence[Muscle] = FOREARM_MUSCLES, depth_classes: int = 3,
+                 a_ext: float = A_EXT, a_flex: float = A_FLEX, record_spikes: bool = False) -> None:
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+        fs = check_finite("sample_rate", sample_rate, 100.0, 10000.0)
+        check_finite("electrode_shift_deg", electrode_shift_deg, -360.0, 360.0)
+        if check_finite("gain", gain, 0.0, 1000.0) <= 0.0:
+            raise ValueError(f"gain must be a finite number in (0, 1000], got {gain!r}")
+        if check_finite("mains_hz", mains_hz) not in (50.0, 60.0):
+            raise ValueError(f"mains_hz must be 50 or 60, got {mains_hz!r}")
+        check_finite("mains_uv", mains_uv, 0.0, 1000.0)
+        check_finite("noise_uv", noise_uv, 0.0, 1000.0)
+        check_finite("a_ext", a_ext, 0.0, 1.0)
+        check_finite("a_flex", a_flex, 0.0, 1.0)
+        if int(depth_classes) != depth_classes or not 1 <= depth_classes <= 16:
+            raise ValueError(f"depth_classes must be an integer in [1, 16], got {depth_classes!r}")
+        if not muscles or not {m.group for m in muscles} == {"ext", "flex"}:
+            raise ValueError("muscles must include at least one 'ext' and one 'flex' muscle")
+
+        self.seed = int(seed)
+        self.sample_rate = fs
+        self.electrode_shift_deg = float(electrode_shift_deg)
+        self.gain = float(gain)
+        self.mains_hz = float(mains_hz)
+        self.mains_uv = float(mains_uv)
+        self.noise_uv = float(noise_uv)
+        self.a_ext = float(a_ext)
+        self.a_flex = float(a_flex)
+        self.muscles: tuple[Muscle, ...] = tuple(muscles)
+        self._factor = max(1, math.ceil(MIN_INTERNAL_RATE_HZ / fs - 1e-9))
+        self.internal_rate: float = fs * self._factor
+
+        ss_anat, ss_noise, ss_jitter = np.random.SeedSequence([self.seed, 0x5E36]).spawn(3)
+        rng = np.random.default_rng(ss_anat)
+        self._build_anatomy(rng, int(depth_classes))
+        self._build_interference(rng)
+        self._noise_rng = np.random.default_rng(ss_noise)
+        self._jitter_key = np.uint64(int(ss_jitter.generate_state(1, dtype=np.uint64)[0]) & ((1 << 63) - 1))
+
+        # streaming state
+        m = self._mu_muscle.size
+        self._count = np.zeros(m, dtype=np.int64)
+        self._theta_next = self._theta_fix(np.arange(m), self._count)
+        self._phase = np.floor(rng.random(m) * self._theta_next).astype(np.int64)  # desynchronised start
+        self._hist = np.zeros((self._taps - 1, self._n_classes))
+        self._n_out = 0
+        self._n_int = 0  # internal (motor-unit rate) samples processed
+        self._spike_log: list[tuple[np.ndarray, np.ndarray]] | None = [] if record_spikes else None
+        self._noise_buf = np.zeros((0, N_CHANNELS))
+
+    # construction --------------------------------------------------------------------------
+    def _build_anatomy(self, rng: np.random.Generator, k_cls: int) -> None:
+        fat_mm = float(rng.uniform(2.0, 5.0))  # subcutaneous fat: every source is this much deeper
+        pools = []
+        mu_muscle, mu_cls, mu_amp, rte, pfr = [], [], [], [], []
+        cls_angle, cls_depth, cls_width_s, cls_mix = [], [], [], []
+        for j, mus in enumerate(self.muscles):
+            angle = mus.angle_deg + rng.normal(0.0, 6.0)
+            depth = mus.depth_mm * rng.uniform(0.85, 1.15) + fat_mm
+            n = int(rng.integers(100, 121))
+            pool = MotorUnitPool(n)
+            pools.append(pool)
+            for c in range(k_cls):
+                cls_angle.append(angle + rng.uniform(-0.5, 0.5) * mus.width_deg)
+                d = max(fat_mm + 1.0, depth + rng.uniform(-2.0, 2.0))
+                cls_depth.append(d)
+                # MUAPs widen with depth (Lo Conte 1994): ~2.5 ms at 7 mm, ~4.2 ms at 20 mm
+                cls_width_s.append((1.6 + 0.13 * d) * 1e-3)
+                cls_mix.append(rng.uniform(0.5, 1.0))
+            # classes are dealt out independently of size, so every class spans the whole
+            # recruitment range and a muscle's channel pattern does not drift with its drive
+            cls = j * k_cls + rng.permutation(n) % k_cls
+            i = np.arange(1, n + 1)
+            amp = AMPLITUDE_RANGE ** (i / n) * rng.lognormal(0.0, 0.2, n)
+            mu_muscle.append(np.full(n, j))
+            mu_cls.append(cls)
+            mu_amp.append(amp)
+            rte.append(pool.rte)
+            pfr.append(pool.pfr)
+        #: the motor-unit pool of each muscle (same order as :attr:`muscles`)
+        self.pools: tuple[MotorUnitPool, ...] = tuple(pools)
+        self._mu_muscle = np.concatenate(mu_muscle)
+        self._mu_cls = np.concatenate(mu_cls)
+        self._rte = np.concatenate(rte)
+        self._pfr = np.concatenate(pfr)
+        self._rte32 = self._rte.astype(np.float32)
+        self._pfr32 = self._pfr.astype(np.float32)
+        self._theta_min_fix = int(THETA_MIN * _FIX)
+        self._e_max = np.array([p.e_max for p in pools])
+        self._weights = np.array([m.weight for m in self.muscles])
+        self._is_flex = np.array([m.group == "flex" for m in self.muscles])
+        self._n_classes = len(cls_angle)
+        self._cls_depth_mm = np.array(cls_depth)
+
+        # MUAP templates [taps, classes] at the internal rate, unit peak
+        fsi = self.internal_rate
+        half = int(math.ceil(3.0 * max(cls_width_s) * fsi))
+        tt = np.arange(-half, half + 1) / fsi
+        self._taps = tt.size
+        self._templates = np.stack([hermite_rodriguez_muap(tt, w, mx) for w, mx in zip(cls_width_s, cls_mix)],
+                                   axis=1)
+        self._template_energy = np.sum(self._templates ** 2, axis=0)
+
+        # volume conductor: depth decay times lateral decay along the skin arc to each electrode
+        elec = np.deg2rad(np.arange(N_CHANNELS) * 360.0 / N_CHANNELS + self.electrode_shift_deg)
+        dtheta = np.angle(np.exp(1j * (elec[None, :] - np.deg2rad(np.array(cls_angle))[:, None])))
+        arc = FOREARM_RADIUS_MM * np.abs(dtheta)
+        d = self._cls_depth_mm[:, None]
+        self._gain_matrix = np.exp(-d / DEPTH_DECAY_MM) * np.exp(-arc / (LATERAL_DECAY_MM + LATERAL_WIDENING * d))
+
+        # overall scale: strongest channel RMS at maximum co-contraction = subject's MVC level
+        self._mu_amp = np.concatenate(mu_amp)
+        self._mvc_rms_v = MVC_RMS_V * rng.uniform(0.75, 1.35) * self.gain
+        peak = float(np.max(self._emg_rms(1.0, 1.0)))
+        self._mu_amp *= self._mvc_rms_v / peak
+
+    def _build_interference(self, rng: np.random.Generator) -> None:
+        n = N_CHANNELS
+        self._mains_f = self.mains_hz + rng.uniform(-0.01, 0.01)  # grid frequency deviation
+        self._mains_amp = self.mains_uv * 1e-6 * rng.uniform(0.5, 1.5, n)
+        common = rng.uniform(0, 2 * np.pi)
+        self._mains_phase = common + rng.normal(0.0, 0.3, n)
+        self._harm = np.array([[0.15, 0.07]]) * rng.uniform(0.5, 1.5, (n, 2))  # 3rd, 5th
+        self._harm_phase = rng.uniform(0, 2 * np.pi, (n, 2))
+        # slow drift of the residual (posture, cable movement): two slow sinusoids
+        self._drift_f = np.array([rng.uniform(0.02, 0.06), rng.uniform(0.1, 0.3)])
+        self._drift_a = np.array([0.3, 0.15])
+        self._drift_p = rng.uniform(0, 2 * np.pi, 2)
+
+    # analytic levels -----------------------------------------------------------------------
+    def excitations(self, h_ext, h_flex) -> np.ndarray:
+        """Excitation of every muscle [n_muscles, ...]: group drive × weight × the pool's E_max."""
+        he = np.asarray(h_ext, dtype=np.float64)
+        hf = np.asarray(h_flex, dtype=np.float64)
+        h = np.where(self._is_flex.reshape((-1,) + (1,) * he.ndim), hf, he)
+        return h * (self._weights * self._e_max).reshape((-1,) + (1,) * he.ndim)
+
+    def _emg_rms(self, h_ext: float, h_flex: float) -> np.ndarray:
+        e = self.excitations(h_ext, h_flex)[self._mu_muscle]
+        r = np.where(e >= self._rte, np.minimum(G_E * (e - self._rte) + MFR_HZ, self._pfr), 0.0)
+        # Campbell's theorem: a spike train of rate r filtered by a MUAP of energy Σh² has
+        # mean power r/fs · a² Σh²; independent units and classes add in power
+        w = r / self.internal_rate * self._mu_amp ** 2
+        per_class = np.bincount(self._mu_cls, weights=w, minlength=self._n_classes) * self._template_energy
+        return np.sqrt(per_class @ self._gain_matrix ** 2)
+
+    def expected_rms(self, h_ext: float, h_flex: float, *, include_interference: bool = False) -> np.ndarray:
+        """Expected RMS (V) of each channel [8] at constant drives (analytic, see true_synergies).
+
+        With ``include_interference`` the mains residual and amplifier noise power are added.
+        """
+        p = self._emg_rms(float(h_ext), float(h_flex)) ** 2
+        if include_interference:
+            harm = 1.0 + np.sum(self._harm ** 2, axis=1)
+            drift = 1.0 + 0.5 * np.sum(self._drift_a ** 2)
+            p = p + 0.5 * self._mains_amp ** 2 * harm * drift + (self.noise_uv * 1e-6) ** 2
+        return np.sqrt(p)
+
+    def true_synergies(self) -> np.ndarray:
+        """Channel patterns [8, 2] of RMS amplitude of each drive alone (columns ext, flex).
+
+        Computed analytically, not by simulation: each column is the expected per-channel
+        RMS with that drive at 1 and the other at 0 (renewal firing, Campbell's theorem over
+        the gain matrix, MU amplitudes and MUAP energies), normalised to unit length. The
+        pattern barely changes with the drive level because every depth class spans the whole
+        recruitment range.
+        """
+        w = np.stack([self._emg_rms(1.0, 0.0), self._emg_rms(0.0, 1.0)], axis=1)
+        return w / np.linalg.norm(w, axis=0)
+
+    @property
+    def n_motor_units(self) -> int:
+        """Motor units in all pools."""
+        return int(self._mu_muscle.size)
+
+    @property
+    def motor_unit_muscle(self) -> np.ndarray:
+        """Index into :attr:`muscles` of every motor unit [n_motor_units]."""
+        return self._mu_muscle.copy()
+
+    @property
+    def spike_counts(self) -> np.ndarray:
+        """Spikes fired by every motor unit since the model was made [n_motor_units]."""
+        return self._count.copy()
+
+    def spike_times(self, unit: int) -> np.ndarray:
+        """Firing times (s from the first sample) of motor unit ``unit``; needs ``record_spikes``."""
+        if self._spike_log is None:
+            raise ValueError("spike_times() needs ForearmEmgModel(record_spikes=True)")
+        idx = [t[u == unit] for u, t in self._spike_log]
+        return np.sort(np.concatenate(idx)) / self.internal_rate if idx else np.zeros(0)
+
+    @property
+    def samples_generated(self) -> int:
+        """Output samples produced so far."""
+        return self._n_out
+
+    # streaming -----------------------------------------------------------------------------
+    def generate(self, closure, cc) -> np.ndarray:
+        """The next ``n`` samples [n, 8] float32 (V) for hand closure and co-contraction [n].
+
+        Both inputs are per output sample, in [0, 1]; see :func:`drives`.
+        """
+        c = _check_unit_interval("closure", closure)
+        k = _check_unit_interval("cc", cc)
+        if c.shape != k.shape:
+            raise ValueError(f"closure and cc must have the same length, got {c.shape} and {k.shape}")
+        return self._generate(*drives(c, k, a_ext=self.a_ext, a_flex=self.a_flex))
+
+    def generate_from_drives(self, h_ext, h_flex) -> np.ndarray:
+        """The next samples [n, 8] float32 (V) for neural drives in [0, 1] per output sample."""
+        he = _check_unit_interval("h_ext", h_ext)
+        hf = _check_unit_interval("h_flex", h_flex)
+        if he.shape != hf.shape:
+            raise ValueError(f"h_ext and h_flex must have the same length, got {he.shape} and {hf.shape}")
+        return self._generate(he, hf)
+
+    def _generate(self, he: np.ndarray, hf: np.ndarray) -> np.ndarray:
+        n = he.size
+        out = np.empty((n, N_CHANNELS))
+        step = max(1, _PIECE // self._factor)
+        for a in range(0, n, step):
+            b = min(n, a + step)
+            out[a:b] = self._emg_piece(he[a:b], hf[a:b])
+        out += self._interference(n)
+        self._n_out += n
+        return out.astype(np.float32)
+
+    def _theta_fix(self, mu: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """IPFM threshold of spike ``k`` of unit ``mu`` in fixed point: 1 + CV·N(0,1), clipped.
+
+        A counter-based random function of (unit, spike number), so the jitter a unit sees
+        does not depend on how the stream is chunked.
+        """
+        x = (np.asarray(mu, dtype=np.uint64) << np.uint64(40)) + np.asarray(k, dtype=np.uint64)
+        z = _splitmix64(x ^ self._jitter_key)
+        u = ((z >> np.uint64(11)).astype(np.float64) + 0.5) * (1.0 / 9007199254740992.0)
+        theta = np.clip(1.0 + ISI_CV * ndtri(u), THETA_MIN, THETA_MAX)
+        return np.rint(theta * _FIX).astype(np.int64)
+
+    def _emg_piece(self, he: np.ndarray, hf: np.ndarray) -> np.ndarray:
+        f = self._factor
+        n_int = he.size * f
+        ncls = self._n_classes
+        e_mus = self.excitations(np.repeat(he, f) if f > 1 else he, np.repeat(hf, f) if f > 1 else hf)
+        # only units whose threshold the excitation reaches somewhere in this piece can fire
+        # (decided in the same float32 arithmetic as the firing test below)
+        e32 = e_mus.astype(np.float32)
+        active = np.flatnonzero(self._rte32 <= e32.max(axis=1)[self._mu_muscle])
+        x = np.zeros((n_int, ncls))
+        if active.size:
+            # Fuglevand rate coding in float32 (plenty for a rate), then the IPFM integral in
+            # fixed point: integer sums are associative, so chunking cannot move a spike
+            r = e32[self._mu_muscle[active]]
+            r -= self._rte32[active, None]
+            fire = r >= 0.0
+            r *= np.float32(G_E)
+            r += np.float32(MFR_HZ)
+            np.minimum(r, self._pfr32[active, None], out=r)
+            r *= np.float32(_FIX / self.internal_rate)
+            r *= fire
+            inc = r.astype(np.int64)
+            phase = self._phase[active]
+            end = phase + inc.sum(axis=1)
+            self._phase[active] = end
+            due = end >= self._theta_next[active]
+            if due.any():
+                x = self._spikes(active[due], phase[due], inc[due], end[due], n_int)
+        self._n_int += n_int
+        return self._muap_mix(x)
+
+    def _spikes(self, mu: np.ndarray, phase: np.ndarray, inc: np.ndarray, end: np.ndarray,
+                n_int: int) -> np.ndarray:
+        """Fire units ``mu`` whose integral reaches a threshold in this piece; returns the
+        amplitude-weighted spike trains of every class [n_int, classes]."""
+        cum = np.cumsum(inc, axis=1)
+        cum += phase[:, None]
+        # threshold levels: this unit's next threshold, then the following ones
+        # (each further level is >= theta_min higher, so kmax levels always include the
+        # first one not reached, whose threshold becomes the unit's next)
+        th0 = self._theta_next[mu]
+        kmax = int((end - th0).max() // self._theta_min_fix) + 2
+        th = np.empty((mu.size, kmax), dtype=np.int64)
+        th[:, 0] = th0
+        th[:, 1:] = self._theta_fix(mu[:, None], self._count[mu, None] + np.arange(1, kmax))
+        levels = np.cumsum(th, axis=1)
+        hit = levels <= end[:, None]
+        nsp = hit.sum(axis=1)  # in [1, kmax - 1]
+        # first sample at which each unit's integral reaches each of its levels: one
+        # searchsorted over all units, kept apart by per-unit offsets
+        width = int(end.max()) + 1
+        off = np.arange(mu.size, dtype=np.int64) * width
+        pos = np.searchsorted((cum + off[:, None]).ravel(), (levels + off[:, None])[hit], side="left")
+        row = np.repeat(np.arange(mu.size), nsp)
+        unit = mu[row]
+        t_idx = pos - row * n_int
+        rows = np.arange(mu.size)
+        self._phase[mu] = end - levels[rows, nsp - 1]
+        self._theta_next[mu] = th[rows, nsp]
+        self._count[mu] += nsp
+        if self._spike_log is not None:
+            self._spike_log.append((unit, self._n_int + t_idx))
+        ncls = self._n_classes
+        return np.bincount(t_idx * ncls + self._mu_cls[unit], weights=self._mu_amp[unit],
+                           minlength=n_int * ncls).reshape(n_int, ncls)
+
+    def _muap_mix(self, x: np.ndarray) -> np.ndarray:
+        # MUAP FIR per class with the previous inputs carried, evaluated at the output
+        # samples only, then the volume-conductor mix to the electrodes
+        f = self._factor
+        taps = self._taps
+        n_int = x.shape[0]
+        xe = np.concatenate((self._hist, x), axis=0)
+        self._hist = xe[xe.shape[0] - (taps - 1):]
+        T = self._templates
+        z = T[0] * xe[taps - 1: taps - 1 + n_int: f]
+        for j in range(1, taps):
+            z += T[j] * xe[taps - 1 - j: taps - 1 - j + n_int: f]
+        return z @ self._gain_matrix
+
+    def _interference(self, n: int) -> np.ndarray:
+        t = (self._n_out + np.arange(n))[:, None] / self.sample_rate
+        w = 2.0 * np.pi * self._mains_f * t
+        tone = (np.sin(w + self._mains_phase)
+                + self._harm[:, 0] * np.sin(3.0 * w + self._harm_phase[:, 0])
+                + self._harm[:, 1] * np.sin(5.0 * w + self._harm_phase[:, 1]))
+        drift = 1.0 + np.sum(self._drift_a * np.sin(2.0 * np.pi * self._drift_f * t + self._drift_p), axis=1,
+                             keepdims=True)
+        return tone * drift * self._mains_amp + self._noise(n)
+
+    def _noise(self, n: int) -> np.ndarray:
+        # drawn in fixed blocks so sample k's noise does not depend on the call sizes
+        while self._noise_buf.shape[0] < n:
+            blk = self._noise_rng.standard_normal((_NOISE_BLOCK, N_CHANNELS)) * (self.noise_uv * 1e-6)
+            self._noise_buf = np.concatenate((self._noise_buf, blk), axis=0)
+        out, self._noise_buf = self._noise_buf[:n], self._noise_buf[n:]
+        return out
