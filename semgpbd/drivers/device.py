@@ -6,7 +6,6 @@ backend implements only the protected hooks (``_open``, ``_close``, ``_info``).
 
 from __future__ import annotations
 
-import math
 import threading
 import warnings
 import weakref
@@ -15,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from semgpbd.clock import Clock, MonotonicClock
+from semgpbd.checks import check_finite
 from semgpbd.errors import NotConnectedError, UnclosedDeviceWarning
 
 __all__ = ["DeviceInfo", "Health", "Device", "open_devices", "check_finite"]
@@ -25,24 +25,6 @@ _OPEN: "weakref.WeakSet[Device]" = weakref.WeakSet()
 def open_devices() -> list["Device"]:
     """Devices currently open in this process (tests use it to catch leaks)."""
     return [d for d in list(_OPEN) if d.is_open]
-
-
-def check_finite(name: str, value: float, lo: float | None = None, hi: float | None = None) -> float:
-    """Return ``float(value)`` or raise ValueError naming ``name`` and the valid range.
-
-    Strings and booleans are refused: ``move("0.01", ...)`` or ``set_intensity(True)`` is a
-    caller's mistake, not a number.
-    """
-    if isinstance(value, (str, bytes, bool)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    rng = f"[{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}]"
-    if not math.isfinite(v) or (lo is not None and v < lo) or (hi is not None and v > hi):
-        raise ValueError(f"{name} must be a finite number in {rng}, got {value!r}")
-    return v
 
 
 @dataclass(frozen=True)
