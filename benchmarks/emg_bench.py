@@ -34,8 +34,9 @@ def median_us(fn: Callable[[], object], repeats: int, warmup: int = 50) -> float
 
 
 class StraightforwardChain:
-    """The baseline: separate stateful ``sosfilt`` calls for notch and high-pass, then a
-    running RMS over a buffer of the last W filtered samples, then the same estimator."""
+    """The baseline: separate stateful ``sosfilt`` calls for notch and high-pass, then the
+    usual running RMS (cumulative sum over the kept W − 1 squares plus the chunk), then the
+    same estimator."""
 
     def __init__(self, spec: FilterSpec, cal: Calibration) -> None:
         b, a = ss.iirnotch(spec.mains_hz, spec.notch_q, fs=spec.sample_rate)
@@ -53,8 +54,10 @@ class StraightforwardChain:
         y, self.zn = ss.sosfilt(self.notch, x, axis=0, zi=self.zn)
         y, self.zh = ss.sosfilt(self.hp, y, axis=0, zi=self.zh)
         sq = np.concatenate((self.buf, y * y))
-        win = np.lib.stride_tricks.sliding_window_view(sq, self.W, axis=0)  # n × L × W
-        env = np.sqrt(win.mean(axis=-1))
+        c = np.cumsum(sq, axis=0)
+        s = c[self.W - 1:].copy()
+        s[1:] -= c[: -self.W]
+        env = np.sqrt(np.maximum(s, 0.0) / self.W)
         self.buf = sq[-(self.W - 1):]
         return env, self.est.update(env)
 
@@ -62,7 +65,7 @@ class StraightforwardChain:
 def _calibration_recording(seed: int, fs: float):
     from semgpbd_sim.emg_source import SimEmgSource
 
-    protocol = CalibrationProtocol()
+    protocol = CalibrationProtocol(rest_s=8.0 / 3.0)  # 3 rests + 12 s of motions = 20 s
     with SimEmgSource(script="calibration", seed=seed, sample_rate=fs) as emg:
         from semgpbd.runtime.calibrate import record_protocol
 

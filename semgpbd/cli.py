@@ -91,8 +91,27 @@ def cmd_devices(args) -> int:
         for r in roles:
             print(f"  {r['role']:<14} {r['kind']}/{r['backend']}")
 
-    _emit(args, {"backends": rows, "roles": roles, "config": cfg.path, "profile": cfg.profile}, human)
+    broken = [{"plugin": name, "reason": why} for name, why in sorted(reg.broken.items())]
+
+    def human_all():
+        human()
+        for b in broken:
+            print(f"\nplugin {b['plugin']} is broken and was skipped: {b['reason']}")
+
+    _emit(args, {"backends": rows, "roles": roles, "broken_plugins": broken, "config": cfg.path,
+                 "profile": cfg.profile}, human_all)
     return 0
+
+
+def _sim_options(cfg: Config, role: str, **extra: Any) -> dict[str, Any]:
+    """Overrides for a simulated backend: the session seed unless the role sets its own."""
+    _, backend, options = cfg.device(role)
+    if backend != "sim":
+        return {}
+    out = dict(extra)
+    if "seed" not in options:
+        out["seed"] = int(cfg.get("session.seed"))
+    return out
 
 
 def _is_scripted(emg) -> bool:
@@ -114,8 +133,7 @@ def cmd_calibrate(args) -> int:
     settings = CalibrationSettings.from_config(cfg.section("calibration"), cfg.section("estimator"),
                                                int(cfg.get("session.seed")))
     kind, backend, _ = cfg.device("emg")
-    overrides = {"script": "calibration"} if backend == "sim" else {}
-    with semgpbd.open_device("emg", cfg, **overrides) as emg:
+    with semgpbd.open_device("emg", cfg, **_sim_options(cfg, "emg", script="calibration")) as emg:
         spec = FilterSpec.from_config(cfg.section("emg"), emg.sample_rate)
         scripted = _is_scripted(emg)
         if scripted:
@@ -172,7 +190,7 @@ def cmd_monitor(args) -> int:
     cfg = _config(args)
     cal = load_calibration(args.calibration)
     kind, backend, _ = cfg.device("emg")
-    overrides: dict[str, Any] = {}
+    overrides = _sim_options(cfg, "emg")
     if not args.json and sys.stdout.isatty() and backend == "sim":
         overrides["realtime"] = True  # a person watching wants the simulated stream in real time
     with semgpbd.open_device("emg", cfg, **overrides) as emg:

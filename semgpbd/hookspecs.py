@@ -28,11 +28,3 @@ def semgpbd_register_backends(registry) -> None:  # type: ignore[empty-body]
 
     .. versionadded:: 0.1
     """
-
-
-@hookspec
-def semgpbd_config_defaults() -> dict | None:  # type: ignore[empty-body]
-    """Return extra default settings merged under ``[plugins.<name>]`` (or None).
-
-    .. versionadded:: 0.1
-    """

@@ -100,6 +100,8 @@ class BackendRegistry:
 
     _specs: dict[tuple[str, str], BackendSpec] = field(default_factory=dict)
     _current_plugin: str = "<direct>"
+    #: plugins that failed to load or to register: name → reason (shown by ``semgpbd devices``)
+    broken: dict[str, str] = field(default_factory=dict)
 
     def add(self, kind: str, name: str, target: str, *, requires: tuple[str, ...] | list[str] = (),
             description: str = "") -> None:
@@ -181,23 +183,37 @@ def make_plugin_manager(*, load_entrypoints: bool = True, plugins: tuple = ()) -
     pm.add_hookspecs(hookspecs)
     for p in plugins:
         pm.register(p)
+    pm.semgpbd_broken = {}  # entry point name → why it could not be loaded
     if load_entrypoints:
         disabled = os.environ.get("SEMGPBD_DISABLE_PLUGINS", "").strip()
-        if disabled.lower() in ("1", "all", "true", "yes"):
-            pass
-        elif disabled.lower() in ("", "0", "false", "no", "none"):
-            pm.load_setuptools_entrypoints(hookspecs.PROJECT)
-        else:
-            for name in filter(None, (x.strip() for x in disabled.split(","))):
-                pm.set_blocked(name)
-            pm.load_setuptools_entrypoints(hookspecs.PROJECT)
+        if disabled.lower() not in ("1", "all", "true", "yes"):
+            if disabled.lower() not in ("", "0", "false", "no", "none"):
+                for name in filter(None, (x.strip() for x in disabled.split(","))):
+                    pm.set_blocked(name)
+            _load_entrypoints(pm)
     pm.check_pending()
     return pm
+
+
+def _load_entrypoints(pm: pluggy.PluginManager) -> None:
+    """Like pluggy's ``load_setuptools_entrypoints``, but one broken plugin does not take the
+    others down: its import error is recorded (``pm.semgpbd_broken``) and it is skipped."""
+    from importlib import metadata
+
+    for ep in metadata.entry_points(group=hookspecs.PROJECT):
+        if pm.get_plugin(ep.name) is not None or pm.is_blocked(ep.name):
+            continue
+        try:
+            plugin = ep.load()
+            pm.register(plugin, name=ep.name)
+        except Exception as exc:  # a third party's bug must not break every other backend
+            pm.semgpbd_broken[ep.name] = f"cannot load entry point {ep.value!r}: {type(exc).__name__}: {exc}"
 
 
 def build_registry(pm: pluggy.PluginManager) -> BackendRegistry:
     """Ask every registered plugin for its backends."""
     reg = BackendRegistry()
+    reg.broken.update(getattr(pm, "semgpbd_broken", {}))
     args = {"registry": reg}
     # One call per plugin (rather than one hook call) so each spec records its plugin's name.
     # Called the way pluggy would: only the arguments the impl asks for; wrappers have no
@@ -206,8 +222,12 @@ def build_registry(pm: pluggy.PluginManager) -> BackendRegistry:
         if impl.hookwrapper or impl.wrapper:
             continue
         reg._current_plugin = impl.plugin_name
+        before = dict(reg._specs)
         try:
             impl.function(*(args[a] for a in impl.argnames))
+        except Exception as exc:  # keep the other plugins' backends; drop this one's half-done set
+            reg._specs = before
+            reg.broken[impl.plugin_name] = f"semgpbd_register_backends failed: {type(exc).__name__}: {exc}"
         finally:
             reg._current_plugin = "<direct>"
     return reg

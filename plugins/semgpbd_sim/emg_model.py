@@ -42,7 +42,7 @@ from typing import Sequence
 import numpy as np
 from scipy.special import ndtri
 
-from semgpbd.drivers.device import check_finite
+from semgpbd.checks import check_finite
 
 __all__ = [
     "A_EXT", "A_FLEX", "N_CHANNELS", "Muscle", "FOREARM_MUSCLES", "MotorUnitPool", "drives",

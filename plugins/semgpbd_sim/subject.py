@@ -27,7 +27,7 @@ from functools import cached_property
 
 import numpy as np
 
-from semgpbd.drivers.device import check_finite
+from semgpbd.checks import check_finite
 from semgpbd.emg.protocol import CalibrationProtocol, Phase
 
 __all__ = ["Target", "SubjectScript", "SCRIPT_NAMES", "idle_script", "calibration_script",

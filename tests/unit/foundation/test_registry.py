@@ -181,7 +181,7 @@ def test_malformed_backend_name_is_refused(name):
         BackendRegistry().add("emg", name, "m:C")
 
 
-def test_duplicate_registration_with_another_target_names_both_plugins():
+def test_duplicate_registration_with_another_target_marks_the_second_plugin_broken():
     class Other:
         __name__ = "other-plugin"
 
@@ -189,11 +189,39 @@ def test_duplicate_registration_with_another_target_names_both_plugins():
         def semgpbd_register_backends(self, registry):
             registry.add("emg", "local", "elsewhere:Backend")
 
-    with pytest.raises(ValueError) as info:
-        _registry(LocalPlugin(), Other())
-    msg = str(info.value)
-    assert "emg/local" in msg and "elsewhere:Backend" in msg
-    assert "local-test-plugin" in msg and "other-plugin" in msg
+    reg = _registry(LocalPlugin(), Other())
+    # the first registration stands; the clash is reported against the plugin that caused it
+    assert reg.get("emg", "local").plugin == "local-test-plugin"
+    msg = reg.broken["other-plugin"]
+    assert "emg/local" in msg and "elsewhere:Backend" in msg and "local-test-plugin" in msg
+
+
+def test_plugin_whose_hook_raises_does_not_take_others_down():
+    class Faulty:
+        __name__ = "faulty-plugin"
+
+        @hookimpl
+        def semgpbd_register_backends(self, registry):
+            registry.add("gripper", "half", "somewhere:Half")
+            raise RuntimeError("bug in a third-party plugin")
+
+    reg = _registry(LocalPlugin(), Faulty())
+    assert reg.get("emg", "local").plugin == "local-test-plugin"
+    assert "bug in a third-party plugin" in reg.broken["faulty-plugin"]
+    with pytest.raises(BackendNotFoundError):  # its half-done registrations are dropped
+        reg.get("gripper", "half")
+
+
+def test_entry_point_that_fails_to_import_is_recorded_and_skipped(monkeypatch):
+    from importlib import metadata
+
+    good = metadata.EntryPoint("sim", "semgpbd_sim", "semgpbd")
+    bad = metadata.EntryPoint("broken", "semgpbd_no_such_module_qq", "semgpbd")
+    monkeypatch.setattr(metadata, "entry_points", lambda group=None: [bad, good] if group == "semgpbd" else [])
+    monkeypatch.delenv("SEMGPBD_DISABLE_PLUGINS", raising=False)
+    reg = build_registry(make_plugin_manager())
+    assert "semgpbd_no_such_module_qq" in reg.broken["broken"]
+    assert reg.get("emg", "sim").plugin == "sim"
 
 
 def test_same_registration_twice_is_harmless():
