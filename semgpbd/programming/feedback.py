@@ -139,7 +139,7 @@ def normalized_force_feedback(f_thumb: float, f_target: float, c_norm: float, be
     e = abs(abs(float(f_thumb)) - float(f_target))
     if not math.isfinite(e):
         raise ValueError(f"thumb force and target must be finite, got {f_thumb!r}, {f_target!r}")
-    if e <= beta:
+    if e <= beta + 1e-12:  # on the band edge counts as inside (forces are decimals)
         return 0.0
     if e <= c_norm:
         return e / c_norm
