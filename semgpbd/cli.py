@@ -181,38 +181,59 @@ def _bar(value: float, lo: float, hi: float, width: int = 30) -> str:
 
 
 def cmd_monitor(args) -> int:
+    import contextlib
+
     import semgpbd
     from semgpbd.emg.notch_highpass_rms import FilterSpec
-    from semgpbd.registry import get_registry
+    from semgpbd.programming.fsm import Event
     from semgpbd.runtime.monitor import monitor_stream
+    from semgpbd.runtime.session import ProgrammingSession, session_parts_from_config
     from semgpbd.storage.calibration_file import load_calibration
 
     cfg = _config(args)
     cal = load_calibration(args.calibration)
+    parts = session_parts_from_config(cfg)
     kind, backend, _ = cfg.device("emg")
     overrides = _sim_options(cfg, "emg")
-    if not args.json and sys.stdout.isatty() and backend == "sim":
+    realtime = not args.json and sys.stdout.isatty() and backend == "sim"
+    if realtime:
         overrides["realtime"] = True  # a person watching wants the simulated stream in real time
-    with semgpbd.open_device("emg", cfg, **overrides) as emg:
+    with contextlib.ExitStack() as stack:
+        emg = stack.enter_context(semgpbd.open_device("emg", cfg, **overrides))
+        vibro = None
+        if not args.no_feedback and "vibrotactile" in cfg.roles():
+            vibro = stack.enter_context(semgpbd.open_device("vibrotactile", cfg, clock=emg.clock))
         spec = FilterSpec.from_config(cfg.section("emg"), emg.sample_rate)
+        session = ProgrammingSession(cal, spec=spec, vibro=vibro, **parts)
+        stream = monitor_stream(emg, cal, seconds=args.seconds, report_hz=args.rate, session=session)
         if args.json:
-            for s in monitor_stream(emg, cal, seconds=args.seconds, report_hz=args.rate, spec=spec):
-                print(json.dumps(s.to_dict()), flush=True)
-        else:
-            print(f"monitoring {kind}/{backend} for {args.seconds:g} s (calibration {args.calibration})")
-            last = None
-            for s in monitor_stream(emg, cal, seconds=args.seconds, report_hz=args.rate, spec=spec):
-                line = (f"t {s.t:7.2f} s  CC [{_bar(s.cc, 0, 1)}] {s.cc:4.2f}  "
-                        f"closure [{_bar(s.closure, -0.5, 0.5, 20)}] {s.closure:+5.2f}")
-                if sys.stdout.isatty():
-                    print("\r" + line, end="", flush=True)
-                else:
-                    print(line)
-                last = s
-            if sys.stdout.isatty():
-                print()
-            if last is not None and last.gaps:
-                print(f"warning: {last.gaps} sequence gap(s) in the stream", file=sys.stderr)
+            for item in stream:
+                doc = {"event": item.to_dict()} if isinstance(item, Event) else item.to_dict()
+                print(json.dumps(doc), flush=True)
+            return 0
+        tty = sys.stdout.isatty()
+        print(f"monitoring {kind}/{backend} for {args.seconds:g} s (calibration {args.calibration}, "
+              f"programming mode {parts['mode']})")
+        last = None
+        for item in stream:
+            if isinstance(item, Event):
+                pat = f"  vibration {item.pattern}" if item.pattern else ""
+                print(("\r" if tty else "") + f"t {item.t:7.2f} s  {item.kind:<16} "
+                      f"{item.from_state.value} -> {item.to_state.value}  gripper {item.gripper}, "
+                      f"compliance {item.compliance}{pat}" + (" " * 10 if tty else ""))
+                continue
+            s = item
+            line = (f"t {s.t:7.2f} s  CC [{_bar(s.cc, 0, 1)}] {s.cc:4.2f}  "
+                    f"closure [{_bar(s.closure, -0.5, 0.5, 20)}] {s.closure:+5.2f}  {s.state}")
+            if tty:
+                print("\r" + line, end="", flush=True)
+            else:
+                print(line)
+            last = s
+        if tty:
+            print()
+        if last is not None and last.gaps:
+            print(f"warning: {last.gaps} sequence gap(s) in the stream", file=sys.stderr)
     return 0
 
 
@@ -280,10 +301,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default=DEFAULT_CALIBRATION, help=f"calibration file (default {DEFAULT_CALIBRATION})")
     s.set_defaults(func=cmd_calibrate)
 
-    s = sub.add_parser("monitor", parents=[common], help="live CC-level and hand closure")
+    s = sub.add_parser("monitor", parents=[common],
+                       help="live CC-level, hand closure and programming-FSM state and events")
     s.add_argument("--seconds", type=float, default=10.0, help="how long to stream (s of sample time)")
     s.add_argument("--rate", type=float, default=20.0, help="reports per second")
     s.add_argument("--calibration", default=DEFAULT_CALIBRATION, help="calibration file to use")
+    s.add_argument("--no-feedback", action="store_true", help="do not drive the vibration motor")
     s.set_defaults(func=cmd_monitor)
 
     s = sub.add_parser("demo", parents=[common], help="run a demo (default: cc-sim)")

@@ -31,7 +31,7 @@ from semgpbd.checks import check_finite
 from semgpbd.emg.protocol import CalibrationProtocol, Phase
 
 __all__ = ["Target", "SubjectScript", "SCRIPT_NAMES", "idle_script", "calibration_script",
-           "fig2_script", "make_script", "raised_cosine_step"]
+           "programming_script", "fig2_script", "make_script", "raised_cosine_step"]
 
 #: duration of a voluntary open/close or stiffening transition (s)
 TRANSITION_S = 0.2
@@ -163,7 +163,23 @@ def fig2_script(*, transition_s: float = TRANSITION_S) -> SubjectScript:
     return SubjectScript("fig2", targets, transition_s)
 
 
-_FACTORIES = {"calibration": calibration_script, "fig2": fig2_script, "idle": idle_script}
+def programming_script(*, transition_s: float = TRANSITION_S) -> SubjectScript:
+    """A scripted operator programming by co-contraction (seed 000 §II-D, Fig. 3), with the
+    hand half-closed: request (stiffen 1.5 s), relax into Programming Mode (1.5 s), a short
+    stiffening (0.4 s: gripper), then again with a long one (1.8 s: compliance)."""
+    c = 0.5
+    segs = [(1.0, 0.0, "rest"), (1.5, 1.0, "request"), (1.5, 0.0, "enter mode"),
+            (0.4, 1.0, "short: gripper"), (1.5, 0.0, "rest"), (1.5, 1.0, "request"),
+            (1.5, 0.0, "enter mode"), (1.8, 1.0, "long: compliance"), (1.5, 0.0, "rest")]
+    targets, t = [], 0.0
+    for dur, cc, label in segs:
+        targets.append(Target(t, t + dur, c, cc, label))
+        t += dur
+    return SubjectScript("programming", tuple(targets), transition_s)
+
+
+_FACTORIES = {"calibration": calibration_script, "fig2": fig2_script, "idle": idle_script,
+              "programming": programming_script}
 #: names accepted by :func:`make_script` (and the ``script`` option of emg/sim)
 SCRIPT_NAMES: tuple[str, ...] = tuple(sorted(_FACTORIES))
 

@@ -64,6 +64,11 @@ class FeedbackScheduler:
         self.merged = 0
 
     @property
+    def intensity(self) -> float:
+        """The continuous intensity last sent (0 after a pattern or ``stop``)."""
+        return self._intensity
+
+    @property
     def busy_until(self) -> float:
         """Time (s) the current pattern ends."""
         return self._playing_until

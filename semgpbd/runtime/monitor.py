@@ -1,4 +1,4 @@
-"""Live CC-level and hand closure from any EmgSource and a calibration."""
+"""Live CC-level, hand closure and programming-FSM state from any EmgSource."""
 
 from __future__ import annotations
 
@@ -9,32 +9,40 @@ import numpy as np
 
 from semgpbd.drivers.emg import EmgSource
 from semgpbd.emg.calibration import Calibration
-from semgpbd.emg.estimator import EmgPipeline
-from semgpbd.emg.notch_highpass_rms import FilterSpec
+from semgpbd.errors import DeviceTimeoutError
+from semgpbd.programming.fsm import Event
+from semgpbd.runtime.session import ProgrammingSession
 
 __all__ = ["MonitorSample", "monitor_stream"]
 
 
 @dataclass(frozen=True)
 class MonitorSample:
-    """One reported instant: sample time (s), CC-level γ, closure ρ_ref, dead-zoned σ,
-    mean RMS over channels (V), sequence gaps so far."""
+    """One reported instant: sample time (s), CC-level γ, closure ρ_ref, dead-zoned σ, mean RMS
+    over channels (V), FSM state and programmed gripper/compliance, sequence gaps so far."""
 
     t: float
     cc: float
     closure: float
     sigma: float
     rms_mean: float
+    state: str
+    gripper: str
+    compliance: str
     gaps: int
 
     def to_dict(self) -> dict:
         return {"t": round(self.t, 4), "cc": self.cc, "closure": self.closure, "sigma": self.sigma,
-                "rms_mean_v": self.rms_mean, "gaps": self.gaps}
+                "rms_mean_v": self.rms_mean, "state": self.state, "gripper": self.gripper,
+                "compliance": self.compliance, "gaps": self.gaps}
 
 
 def monitor_stream(emg: EmgSource, cal: Calibration, *, seconds: float, report_hz: float = 20.0,
-                   spec: FilterSpec | None = None, read_timeout: float = 2.0) -> Iterator[MonitorSample]:
-    """Stream for ``seconds`` of sample time, yielding ``report_hz`` samples per second."""
+                   session: ProgrammingSession | None = None, read_timeout: float = 0.05,
+                   give_up_s: float = 5.0) -> Iterator[MonitorSample | Event]:
+    """Stream for ``seconds`` of sample time; yields ``report_hz`` samples per second and every
+    FSM event as it happens. A silent stream is reported as a stall (the FSM holds) and after
+    ``give_up_s`` s without samples DeviceTimeoutError is raised."""
     if emg.channels != cal.channels:
         raise ValueError(f"the armband has {emg.channels} channels but the calibration was made "
                          f"with {cal.channels}; recalibrate with this armband")
@@ -43,23 +51,40 @@ def monitor_stream(emg: EmgSource, cal: Calibration, *, seconds: float, report_h
                          f"made at {cal.sample_rate} Hz; recalibrate at this rate")
     if not report_hz > 0:
         raise ValueError(f"report_hz must be > 0, got {report_hz}")
-    pipe = EmgPipeline(cal, spec)
+    sess = session or ProgrammingSession(cal)
+    fsm = sess.fsm
     fs = emg.sample_rate
     every = max(1, int(round(fs / report_hz)))
     total = int(round(seconds * fs))
     emg.start()
     seen = 0
+    last_t: float | None = None
+    silent = 0.0
     try:
         while seen < total:
-            chunk = emg.read(timeout=read_timeout)
-            env, est = pipe.update(chunk.data)
+            try:
+                chunk = emg.read(timeout=read_timeout)
+            except DeviceTimeoutError:
+                silent += read_timeout
+                if last_t is not None:
+                    res = sess.idle(last_t + silent)
+                    if res is not None:
+                        yield from res.events
+                if silent >= give_up_s:
+                    raise DeviceTimeoutError(f"no EMG samples for {silent:.1f} s; check the armband link")
+                continue
+            silent = 0.0
+            res = sess.process(chunk.t, chunk.data)
+            yield from res.events
+            est, env = res.estimate, res.envelope
             n = len(chunk)
-            # report at the samples whose index is a multiple of ``every``
+            last_t = float(chunk.t[-1]) if n else last_t
             first = (-seen) % every
             for i in range(first, min(n, total - seen), every):
                 yield MonitorSample(t=float(chunk.t[i]), cc=float(est.cc[i]),
                                     closure=float(est.closure[i]), sigma=float(est.sigma[i]),
-                                    rms_mean=float(np.mean(env[i])),
+                                    rms_mean=float(np.mean(env[i])), state=fsm.state.value,
+                                    gripper=fsm.gripper, compliance=fsm.compliance,
                                     gaps=emg.health.sequence_gaps)
             seen += n
     finally:

@@ -81,3 +81,18 @@ def test_console_script_installed():
     assert exe, "the semgpbd console script is not on PATH; pip install -e . declares it"
     r = subprocess.run([exe, "--help"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and "calibrate" in r.stdout
+
+
+def test_monitor_shows_fsm_events_of_a_programming_operator(capsys, tmp_path):
+    cal = tmp_path / "cal.json"
+    assert run(capsys, "calibrate", "--json", "--out", str(cal))[0] == 0
+    code, out, err = run(capsys, "monitor", "--json", "--seconds", "12", "--calibration", str(cal),
+                         "--set", 'devices.emg.options.script="programming"')
+    assert code == 0, err
+    docs = [json.loads(x) for x in out.splitlines()]
+    events = [d["event"] for d in docs if "event" in d]
+    assert [e["kind"] for e in events] == ["request", "mode", "gripper", "request", "mode", "compliance"]
+    assert [e["pattern"] for e in events] == ["FB1", "FB2", "FB3", "FB1", "FB2", "FB4"]
+    samples = [d for d in docs if "event" not in d]
+    assert samples[-1]["gripper"] == "closed" and samples[-1]["compliance"] == "high"
+    assert {s["state"] for s in samples} >= {"pbd", "programming_request", "programming_mode"}
