@@ -126,7 +126,18 @@ def bench_emg(*, repeats: int = 4000, seed: int = 0, progress=None) -> dict[str,
         t0 = time.perf_counter()
         pipe.update(block)
         batch.append((time.perf_counter() - t0) * 1e3)
+    say("timing the synthetic armband (motor-unit model) at full co-contraction")
+    from semgpbd_sim.emg_source import SimEmgSource
+
+    with SimEmgSource(seed=seed) as emg:
+        emg.set_drive(0.5, 1.0)
+        emg.start()
+        t0 = time.perf_counter()
+        for _ in range(300):  # 3 s of 10-sample packets
+            emg.read()
+        sim_rt = 3.0 / (time.perf_counter() - t0)
     return {
+        "sim_emg_realtime_factor": sim_rt,
         "emg_update_us_median": ours_us,
         "baseline_update_us_median": base_us,
         "emg_update_speedup": base_us / ours_us,

@@ -6,6 +6,7 @@ import os
 import platform
 
 from benchmarks.emg_bench import bench_emg
+from benchmarks.programming_bench import bench_programming
 
 __all__ = ["run_all"]
 
@@ -14,4 +15,5 @@ def run_all(*, quick: bool = False, seed: int = 0, progress=None) -> dict:
     out: dict = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
                              "platform": platform.platform()}}
     out.update(bench_emg(repeats=1000 if quick else 8000, seed=seed, progress=progress))
+    out.update(bench_programming(seed=seed, progress=progress))
     return out
