@@ -13,8 +13,6 @@ from semgpbd.programming.fsm import ProgrammingFsm
 from semgpbd.runtime.calibrate import record_protocol
 from semgpbd.runtime.session import ProgrammingSession
 
-from benchmarks.emg_bench import median_us
-
 __all__ = ["bench_programming"]
 
 

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
-
 from semgpbd.vibration import Pattern, Pulse
 
 __all__ = ["feedback_patterns", "Command", "FeedbackScheduler", "intensity_from_cc",

@@ -75,7 +75,7 @@ def run_cc_sim(cfg: Config, *, seed: int | None = None,
         n = int(round(script.duration * fs))
         pipe = EmgPipeline(cal, spec)
         emg.start()
-        raws, envs, ccs, rhos = [], [], [], []
+        envs, ccs, rhos = [], [], []
         got = 0
         while got < n:
             chunk = emg.read(timeout=2.0)

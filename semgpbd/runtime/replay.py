@@ -101,6 +101,7 @@ def run_replay(program: Program, arm: RobotArm, gripper: Gripper | None, clock: 
     next_action = 0
     n_ticks = int(np.ceil(plan.duration / dt)) + 1
     last_report = -1.0
+    prev: np.ndarray | None = None
     for k in range(n_ticks):
         t = k * dt
         clock.sleep_until(t0 + t)
@@ -134,7 +135,7 @@ def run_replay(program: Program, arm: RobotArm, gripper: Gripper | None, clock: 
             _hold(arm, stiffness_for)
             raise _stop(res, f"contact force {force:.1f} N exceeds the {limits.max_force_n:.1f} N limit "
                              f"at t = {t:.2f} s")
-        if k > 0:
+        if prev is not None:
             v = float(np.linalg.norm(st.tcp.position - prev)) / dt
             res.max_speed_m_s = max(res.max_speed_m_s, v)
             if v > limits.max_speed_m_s:

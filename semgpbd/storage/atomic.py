@@ -12,7 +12,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["write_bytes_atomic", "write_json_atomic"]
+__all__ = ["write_bytes_atomic", "write_json_atomic", "read_json_strict"]
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
@@ -47,3 +47,27 @@ def write_json_atomic(path: str | os.PathLike, doc: Any) -> Path:
     """Serialise ``doc`` as JSON (NaN refused) and write it atomically."""
     text = json.dumps(doc, indent=2, allow_nan=False, sort_keys=False) + "\n"
     return write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def read_json_strict(path: str | os.PathLike, what: str, missing_hint: str) -> Any:
+    """Parse a JSON file refusing NaN/Infinity; every failure is a ProgramFormatError that
+    names the file (``what``: "calibration file", "program file"; ``missing_hint``: what to do
+    when it does not exist)."""
+    from semgpbd.errors import ProgramFormatError
+
+    p = str(path)
+    try:
+        text = Path(p).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ProgramFormatError(f"{what} {p} does not exist; {missing_hint}", path=p) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ProgramFormatError(f"cannot read {what} {p}: {exc}", path=p) from None
+
+    def refuse_constant(name: str) -> None:
+        raise ProgramFormatError(f"{what} {p} contains {name}; JSON numbers must be finite", path=p)
+
+    try:
+        return json.loads(text, parse_constant=refuse_constant)
+    except json.JSONDecodeError as exc:
+        raise ProgramFormatError(f"{what} {p} is not valid JSON (truncated or corrupt?): {exc}",
+                                 path=p) from None

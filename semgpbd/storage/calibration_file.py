@@ -13,7 +13,6 @@ Loading checks every field and raises :class:`ProgramFormatError` naming the one
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import fields
@@ -25,7 +24,7 @@ import numpy as np
 from semgpbd.emg.calibration import CALIBRATION_VERSION, Calibration
 from semgpbd.emg.notch_highpass_rms import FilterSpec
 from semgpbd.errors import ProgramFormatError
-from semgpbd.storage.atomic import write_json_atomic
+from semgpbd.storage.atomic import read_json_strict, write_json_atomic
 
 __all__ = ["FORMAT", "save_calibration", "load_calibration", "calibration_from_doc"]
 
@@ -116,21 +115,6 @@ def calibration_from_doc(doc: Any, path: str | None = None) -> Calibration:
 
 def load_calibration(path: str | os.PathLike) -> Calibration:
     """Read and validate a calibration file (ProgramFormatError naming the field at fault)."""
-    p = str(path)
-    try:
-        text = Path(p).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ProgramFormatError(f"calibration file {p} does not exist; run 'semgpbd calibrate' "
-                                 "first or pass --calibration", path=p) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ProgramFormatError(f"cannot read calibration file {p}: {exc}", path=p) from None
-    def refuse_constant(name: str) -> None:
-        raise ProgramFormatError(f"calibration file {p} contains {name}, which is not valid JSON",
-                                 path=p)
-
-    try:
-        doc = json.loads(text, parse_constant=refuse_constant)
-    except json.JSONDecodeError as exc:
-        raise ProgramFormatError(f"calibration file {p} is not valid JSON (truncated or corrupt?): "
-                                 f"{exc}", path=p) from None
-    return calibration_from_doc(doc, p)
+    doc = read_json_strict(path, "calibration file",
+                           "run 'semgpbd calibrate' first or pass --calibration")
+    return calibration_from_doc(doc, str(path))

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import os
 from pathlib import Path
 from typing import Any
@@ -25,7 +24,7 @@ import numpy as np
 
 from semgpbd.errors import ProgramFormatError
 from semgpbd.pbd.program import MODES, PROGRAM_VERSION, Program
-from semgpbd.storage.atomic import write_bytes_atomic, write_json_atomic
+from semgpbd.storage.atomic import read_json_strict, write_bytes_atomic, write_json_atomic
 
 __all__ = ["FORMAT", "save_program", "load_program", "program_from_doc", "program_to_doc",
            "export_csv"]
@@ -121,25 +120,8 @@ def program_from_doc(doc: Any, path: str | None = None) -> Program:
 
 def load_program(path: str | os.PathLike) -> Program:
     """Read and validate a program file."""
-    p = str(path)
-    try:
-        text = Path(p).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ProgramFormatError(f"program file {p} does not exist; teach one with "
-                                 "'semgpbd teach --out FILE'", path=p) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ProgramFormatError(f"cannot read program file {p}: {exc}", path=p) from None
-
-    def refuse_constant(name: str) -> None:
-        raise ProgramFormatError(f"program file {p} contains {name}; poses must be finite numbers",
-                                 field="samples", path=p)
-
-    try:
-        doc = json.loads(text, parse_constant=refuse_constant)
-    except json.JSONDecodeError as exc:
-        raise ProgramFormatError(f"program file {p} is not valid JSON (truncated or corrupt?): {exc}",
-                                 path=p) from None
-    return program_from_doc(doc, p)
+    doc = read_json_strict(path, "program file", "teach one with 'semgpbd teach --out FILE'")
+    return program_from_doc(doc, str(path))
 
 
 def export_csv(p: Program, path: str | os.PathLike) -> Path:

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import textwrap
 
-import numpy as np
 import pytest
 
 import semgpbd
 from semgpbd.clock import SimClock
 from semgpbd.config import check_options, default_config, load_config
-from semgpbd.drivers import EmgChunk, EmgSource
+from semgpbd.drivers import EmgSource
 from semgpbd.errors import ConfigError, DeviceTimeoutError
 from semgpbd.hookspecs import hookimpl
 from semgpbd.registry import build_registry, make_plugin_manager
