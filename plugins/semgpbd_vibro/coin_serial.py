@@ -1,0 +1,289 @@
+"""``vibrotactile/coin-serial``: the coin-motor bracelet of seeds 000/001 over a serial port.
+
+The wire protocol (frames, commands, replies, error codes, test vectors) is specified in
+:mod:`semgpbd_vibro.coin_protocol`; this module puts it on a :class:`SerialTransport`.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any, Callable
+
+from semgpbd.clock import Clock
+from semgpbd.drivers.device import DeviceInfo, Health, check_finite
+from semgpbd.drivers.transports import SerialTransport, parse_address
+from semgpbd.drivers.vibrotactile import Pattern, Vibrotactile
+from semgpbd.errors import (DeviceError, DeviceFaultError, DeviceTimeoutError, NotConnectedError,
+                            ProtocolError)
+from semgpbd_vibro import coin_protocol as cp
+
+__all__ = ["CoinSerialVibrotactile"]
+
+try:  # SerialTransport lets termios.error (not an OSError) through: pyserial's flush() runs
+    import termios  # tcdrain, which fails with EIO when a pty or USB adapter vanishes mid-write
+
+    _PORT_FAILURES: tuple[type[BaseException], ...] = (OSError, termios.error)
+except ImportError:  # pragma: no cover - Windows
+    _PORT_FAILURES = (OSError,)
+
+
+def _serial_target(url: str, baudrate: int) -> tuple[str, int]:
+    """``serial:///dev/ttyUSB0?baud=N``, a bare path, or a pyserial URL → (port, baud)."""
+    if "://" not in url:
+        return url, baudrate
+    addr = parse_address(url)
+    if addr.scheme in ("tcp", "ble", "can"):
+        raise ValueError(f"coin-serial needs a serial port, got {url!r}; use a device path, "
+                         "serial:///dev/ttyUSB0, loop:// or socket://host:port (serial over TCP)")
+    if addr.scheme != "serial":
+        return url, baudrate  # loop://, socket://, rfc2217://: pyserial's own URLs
+    try:
+        baud = int(addr.query.get("baud", baudrate))
+    except ValueError:
+        raise ValueError(f"baud in {url!r} must be an integer, like ?baud=115200") from None
+    return (addr.path or addr.raw.split("://", 1)[1].split("?", 1)[0]), baud
+
+
+class CoinSerialVibrotactile(Vibrotactile):
+    """The custom coin-motor bracelet (seeds 000/001) on a serial port.
+
+    Parameters
+    ----------
+    url:
+        The port: a device path (``/dev/ttyUSB0``, ``COM3``, a pty path),
+        ``serial:///dev/ttyUSB0?baud=115200``, or a pyserial URL (``loop://``,
+        ``socket://host:port``).
+    baudrate:
+        Bits per second (a ``?baud=`` in the URL wins).
+    timeout:
+        Seconds to wait for the reply to each command (and to open the port), > 0.
+    clock:
+        Time source for :attr:`health` (s); waits use real time.
+
+    Protocol
+    --------
+    Binary frames ``A5 SEQ TYPE LEN PAYLOAD CRC8`` (CRC-8/SMBUS over SEQ..PAYLOAD), every
+    command answered by an ACK (0x80) or NACK (0x81, with an error code) carrying its SEQ;
+    full specification in :mod:`semgpbd_vibro.coin_protocol`. How the API maps onto it:
+
+    - ``open()`` opens the port and sends IDENTIFY; :attr:`info` reports its model,
+      firmware, serial and limits. A bracelet that does not answer fails the open.
+    - ``set_intensity(x)`` / ``off()`` → SET_INTENSITY with level ``round(255·x)``.
+    - ``play(pattern)`` → STOP for a pattern without pulses; PULSE for a single pulse that
+      starts at 0; otherwise PLAY with the whole pulse list in one frame when it fits
+      (≤ 16 pulses), else PLAY plus PLAY/APPEND frames (≤ 64 pulses in all; more is a
+      ValueError raised before anything is sent). Times are rounded to ms, intensities to
+      levels; the bracelet does the timing, so ``play`` returns once the frames are acked.
+    - ``close()`` sends STOP (best effort) and closes the port.
+
+    Errors: no (complete) reply within ``timeout`` → :class:`DeviceTimeoutError`; a NACK →
+    :class:`DeviceFaultError` with the bracelet's ``code`` and ``name`` (``MOTOR_FAULT``,
+    ...); a corrupted or garbled reply → :class:`ProtocolError` (the command's outcome is then
+    unknown; the decoder resynchronises by itself and replies to earlier commands are told
+    apart by SEQ and ignored); the port failing or vanishing → :class:`NotConnectedError`,
+    and every later call raises it too until ``close()`` and ``open()`` reconnect. Each
+    error counts in ``health.errors`` and in ``health.extra``.
+    """
+
+    backend = "coin-serial"
+
+    def __init__(self, *, url: str = "/dev/ttyUSB0", baudrate: int = 115200, timeout: float = 0.5,
+                 clock: Clock | None = None) -> None:
+        if not isinstance(url, str) or not url:
+            raise ValueError(f"url must be a serial port path or URL like /dev/ttyUSB0, got {url!r}")
+        if isinstance(baudrate, bool) or not isinstance(baudrate, int) or baudrate <= 0:
+            raise ValueError(f"baudrate must be a positive integer (bits/s), like 115200; got {baudrate!r}")
+        self.timeout = check_finite("timeout (s)", timeout, 0.0)
+        if self.timeout <= 0.0:
+            raise ValueError(f"timeout (s) must be > 0, got {timeout!r}")
+        self.url = url
+        self._port, self.baudrate = _serial_target(url, baudrate)
+        super().__init__(clock=clock)
+        self._transport: SerialTransport | None = None
+        self._io = threading.Lock()  # one command/reply exchange at a time
+        self._decoder = cp.FrameDecoder(max_payload=cp.MAX_REPLY_PAYLOAD)
+        self._seq = 0
+        self._identity: cp.IdentifyInfo | None = None
+        self._link_error: str | None = None
+        self._counts = {"commands": 0, "acks": 0, "nacks": 0, "timeouts": 0, "protocol_errors": 0,
+                        "disconnects": 0, "stale_replies": 0}
+        self._last_error: str | None = None
+
+    # lifecycle -------------------------------------------------------------------------
+    def _open(self) -> None:
+        self._transport = SerialTransport(self._port, self.baudrate, self.timeout)
+        self._decoder.reset()
+        self._link_error = None
+        try:
+            self._identity = self._identify(self.timeout)
+        except BaseException:
+            self._transport.close()
+            self._transport = None
+            raise
+
+    def _close(self) -> None:
+        transport = self._transport
+        if transport is None:
+            return
+        try:
+            if self._link_error is None:
+                self._command(cp.CMD_STOP, cp.encode_stop, min(self.timeout, 0.25))
+        except DeviceError:
+            pass  # the motor stops with the link anyway; closing must not fail
+        finally:
+            self._transport = None
+            transport.close()
+
+    # queries ---------------------------------------------------------------------------
+    def identify(self, timeout: float | None = None) -> cp.IdentifyInfo:
+        """Ask the bracelet who it is (IDENTIFY), waiting at most ``timeout`` s (default: the
+        device's timeout); also refreshes :attr:`info`."""
+        self._require_open()
+        self._identity = self._identify(self._timeout_arg(timeout))
+        return self._identity
+
+    def _identify(self, timeout: float) -> cp.IdentifyInfo:
+        ack = self._command(cp.CMD_IDENTIFY, cp.encode_identify, timeout)
+        try:
+            return cp.decode_identify_data(ack.data)
+        except ProtocolError:
+            self._count_error("protocol_errors", "bad IDENTIFY reply")
+            raise
+
+    def _info(self) -> DeviceInfo:
+        ident = self._identity
+        extra: dict[str, Any] = {"url": self.url, "baudrate": self.baudrate}
+        if ident is None:
+            return DeviceInfo(kind=self.kind, backend=self.backend, extra=extra)
+        extra.update(protocol=ident.protocol, queue_capacity=ident.queue_capacity,
+                     max_pulses_per_frame=ident.max_pulses_per_frame)
+        return DeviceInfo(kind=self.kind, backend=self.backend, model=ident.model or None,
+                          firmware=ident.firmware or None, serial=ident.serial or None, extra=extra)
+
+    @property
+    def health(self) -> Health:
+        """As :meth:`Device.health`; ``connected`` is False once the link has dropped."""
+        h = super().health
+        if self._link_error is None:
+            return h
+        return Health(connected=False, last_sample_age_s=h.last_sample_age_s, samples=h.samples,
+                      dropped=h.dropped, sequence_gaps=h.sequence_gaps, errors=h.errors, extra=h.extra)
+
+    def _health_extra(self) -> dict[str, Any]:
+        return {**self._counts, "link_error": self._link_error, "last_error": self._last_error}
+
+    # commands --------------------------------------------------------------------------
+    def _set_intensity(self, intensity: float) -> None:
+        level = cp.level_from_intensity(intensity)
+        self._command(cp.CMD_SET_INTENSITY, lambda seq: cp.encode_set_intensity(seq, level), self.timeout)
+
+    def _play(self, pattern: Pattern) -> None:
+        pulses = cp.pattern_to_pulses((p.start, p.duration, p.intensity) for p in pattern.pulses)
+        ident = self._identity
+        capacity = ident.queue_capacity if ident else cp.QUEUE_CAPACITY
+        per_frame = max(1, min(cp.MAX_PULSES_PER_FRAME, ident.max_pulses_per_frame if ident
+                               else cp.MAX_PULSES_PER_FRAME))
+        if len(pulses) > capacity:
+            raise ValueError(f"pattern {pattern.name!r} has {len(pulses)} pulses; the bracelet holds at "
+                             f"most {capacity}")
+        if not pulses:
+            self._command(cp.CMD_STOP, cp.encode_stop, self.timeout)
+        elif len(pulses) == 1 and pulses[0].start_ms == 0:
+            p = pulses[0]
+            self._command(cp.CMD_PULSE, lambda seq: cp.encode_pulse(seq, p.level, p.duration_ms),
+                          self.timeout)
+        else:
+            for i in range(0, len(pulses), per_frame):
+                chunk = pulses[i:i + per_frame]
+                self._command(cp.CMD_PLAY, lambda seq, c=chunk, a=i > 0: cp.encode_play(seq, c, append=a),
+                              self.timeout)
+
+    # transaction -----------------------------------------------------------------------
+    def _timeout_arg(self, timeout: float | None) -> float:
+        if timeout is None:
+            return self.timeout
+        t = check_finite("timeout (s)", timeout, 0.0)
+        if t <= 0.0:
+            raise ValueError(f"timeout (s) must be > 0, got {timeout!r}")
+        return t
+
+    def _count_error(self, counter: str, message: str) -> None:
+        self._counts[counter] += 1
+        self._errors += 1
+        self._last_error = message
+
+    def _command(self, cmd: int, encode: Callable[[int], bytes], timeout: float) -> cp.Ack:
+        """Send the frame ``encode(seq)`` (command ``cmd``) and wait up to ``timeout`` s for its
+        ACK; raises for anything else (see the class docstring). One exchange at a time."""
+        with self._io:
+            return self._exchange(cmd, encode, timeout)
+
+    def _exchange(self, cmd: int, encode: Callable[[int], bytes], timeout: float) -> cp.Ack:
+        name = cp.COMMAND_NAMES[cmd]
+        if self._link_error is not None:
+            raise NotConnectedError(f"coin bracelet at {self.url}: the link dropped earlier "
+                                    f"({self._link_error}); close() and open() to reconnect")
+        transport = self._transport
+        if transport is None:  # pragma: no cover - guarded by _require_open
+            raise NotConnectedError(f"coin bracelet at {self.url} is not open")
+        self._seq = (self._seq + 1) & 0xFF
+        seq = self._seq
+        frame = encode(seq)
+        self._counts["commands"] += 1
+        deadline = time.monotonic() + timeout
+        try:
+            try:
+                transport.write(frame, timeout)
+                reply = self._await_reply(transport, seq, cmd, name, deadline, timeout)
+            except DeviceError:
+                raise  # DeviceTimeoutError is an OSError too (via TimeoutError): keep it as it is
+            except _PORT_FAILURES as exc:
+                raise NotConnectedError(f"serial port {self._port} failed: {type(exc).__name__}: {exc}") from exc
+        except NotConnectedError as exc:
+            self._link_error = str(exc)
+            self._count_error("disconnects", str(exc))
+            raise NotConnectedError(f"coin bracelet at {self.url} disconnected during {name}: {exc}; "
+                                    "close() and open() to reconnect") from exc
+        except DeviceTimeoutError as exc:
+            self._decoder.discard_partial()
+            self._count_error("timeouts", str(exc))
+            raise
+        except ProtocolError as exc:
+            self._count_error("protocol_errors", str(exc))
+            raise ProtocolError(f"coin bracelet at {self.url}: bad reply to {name} (seq {seq}): {exc}; "
+                                "the command may or may not have been executed") from exc
+        if isinstance(reply, cp.Nack):
+            self._counts["nacks"] += 1
+            self._errors += 1
+            self._last_error = f"{name}: NACK 0x{reply.error:02X} {reply.error_name}"
+            raise DeviceFaultError(f"coin bracelet at {self.url} refused {name}: error 0x{reply.error:02X} "
+                                   f"{reply.error_name}", code=reply.error, name=reply.error_name)
+        self._counts["acks"] += 1
+        self._note_samples(1)
+        return reply
+
+    def _await_reply(self, transport: SerialTransport, seq: int, cmd: int, name: str, deadline: float,
+                     timeout: float) -> cp.Reply:
+        while True:
+            while (frame := self._decoder.next_frame()) is not None:
+                if frame.seq != seq:
+                    self._counts["stale_replies"] += 1  # a late reply to an earlier command
+                    continue
+                reply = cp.decode_reply(frame)
+                if reply.command != cmd:
+                    raise ProtocolError(f"reply with seq {seq} acknowledges command 0x{reply.command:02X}, "
+                                        f"expected 0x{cmd:02X} ({name})")
+                return reply
+            left = deadline - time.monotonic()
+            if left <= 0:
+                partial = self._decoder.buffered
+                raise DeviceTimeoutError(
+                    f"coin bracelet at {self.url}: no reply to {name} (seq {seq}) within {timeout:.3f} s"
+                    + (f" ({partial} byte(s) of an incomplete frame)" if partial else "")
+                    + "; check the port, the baud rate and that the bracelet is powered")
+            try:  # pyserial's read(n) waits for all n bytes: ask for no more than one frame's worth
+                data = transport.read(self._decoder.wanted(), left)
+            except DeviceTimeoutError:
+                continue  # the deadline check above raises with the full message
+            self._decoder.feed(data)
