@@ -13,6 +13,13 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from urllib.parse import parse_qs, urlsplit
 
+try:
+    import termios
+except ImportError:  # Windows: no termios, pyserial raises SerialException there
+    class termios:  # type: ignore[no-redef]
+        class error(Exception):
+            pass
+
 from semgpbd.errors import DeviceTimeoutError, NotConnectedError
 
 __all__ = ["Address", "parse_address", "ByteTransport", "SerialTransport", "TcpTransport",
@@ -134,7 +141,8 @@ class SerialTransport(ByteTransport):
             self._port.flush()
         except self._serial.SerialTimeoutException as exc:
             raise DeviceTimeoutError(f"serial write to {self.url} timed out after {timeout} s") from exc
-        except (self._serial.SerialException, OSError) as exc:
+        except (self._serial.SerialException, OSError, termios.error) as exc:
+            # termios.error: flush() on a port that vanished (EIO) is not an OSError
             raise NotConnectedError(f"serial port {self.url} failed on write: {exc}") from exc
 
     def read(self, n: int, timeout: float = 1.0) -> bytes:
@@ -142,8 +150,14 @@ class SerialTransport(ByteTransport):
             timeout = max(0.0, timeout)
             if self._port.timeout != timeout:  # setting it reconfigures the port (a syscall)
                 self._port.timeout = timeout
-            data = self._port.read(n)
-        except (self._serial.SerialException, OSError, TypeError) as exc:
+            # pyserial's read(n) waits for all n bytes; "up to n" means: wait for the first,
+            # then take what has already arrived
+            data = self._port.read(1)
+            if data and n > 1:
+                waiting = self._port.in_waiting
+                if waiting:
+                    data += self._port.read(min(n - 1, waiting))
+        except (self._serial.SerialException, OSError, TypeError, termios.error) as exc:
             raise NotConnectedError(f"serial port {self.url} failed on read: {exc}") from exc
         if not data:
             raise DeviceTimeoutError(f"no bytes from {self.url} within {timeout:.3f} s")
