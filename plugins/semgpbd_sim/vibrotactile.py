@@ -104,10 +104,10 @@ class SimVibrotactile(Vibrotactile):
         self._log.append(VibrationCommand(t=t, kind=kind, within_rate=ok, **fields))
         self._note_samples(1, t)
 
-    def _play(self, pattern: Pattern) -> None:
+    def _play(self, pattern: Pattern, timeout: float) -> None:
         self._record("play", pattern=pattern.name, pulses=tuple(pattern.pulses))
 
-    def _set_intensity(self, intensity: float) -> None:
+    def _set_intensity(self, intensity: float, timeout: float) -> None:
         self._record("intensity", intensity=float(intensity))
 
     def _open(self) -> None:

@@ -174,11 +174,11 @@ class CoinSerialVibrotactile(Vibrotactile):
         return {**self._counts, "link_error": self._link_error, "last_error": self._last_error}
 
     # commands --------------------------------------------------------------------------
-    def _set_intensity(self, intensity: float) -> None:
+    def _set_intensity(self, intensity: float, timeout: float) -> None:
         level = cp.level_from_intensity(intensity)
-        self._command(cp.CMD_SET_INTENSITY, lambda seq: cp.encode_set_intensity(seq, level), self.timeout)
+        self._command(cp.CMD_SET_INTENSITY, lambda seq: cp.encode_set_intensity(seq, level), timeout)
 
-    def _play(self, pattern: Pattern) -> None:
+    def _play(self, pattern: Pattern, timeout: float) -> None:
         pulses = cp.pattern_to_pulses((p.start, p.duration, p.intensity) for p in pattern.pulses)
         ident = self._identity
         capacity = ident.queue_capacity if ident else cp.QUEUE_CAPACITY
@@ -188,16 +188,16 @@ class CoinSerialVibrotactile(Vibrotactile):
             raise ValueError(f"pattern {pattern.name!r} has {len(pulses)} pulses; the bracelet holds at "
                              f"most {capacity}")
         if not pulses:
-            self._command(cp.CMD_STOP, cp.encode_stop, self.timeout)
+            self._command(cp.CMD_STOP, cp.encode_stop, timeout)
         elif len(pulses) == 1 and pulses[0].start_ms == 0:
             p = pulses[0]
             self._command(cp.CMD_PULSE, lambda seq: cp.encode_pulse(seq, p.level, p.duration_ms),
-                          self.timeout)
+                          timeout)
         else:
             for i in range(0, len(pulses), per_frame):
                 chunk = pulses[i:i + per_frame]
                 self._command(cp.CMD_PLAY, lambda seq, c=chunk, a=i > 0: cp.encode_play(seq, c, append=a),
-                              self.timeout)
+                              timeout)
 
     # transaction -----------------------------------------------------------------------
     def _timeout_arg(self, timeout: float | None) -> float:

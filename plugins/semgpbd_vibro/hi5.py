@@ -41,6 +41,7 @@ class _Queued:
     request: _Request
     cmd: str
     fields: dict[str, Any] = field(default_factory=dict)
+    timeout: float = 1.0  # wait (s) for the bridge's reply
 
 
 class Hi5Vibrotactile(Vibrotactile):
@@ -230,21 +231,22 @@ class Hi5Vibrotactile(Vibrotactile):
         self._raise_pending()
 
     # commands --------------------------------------------------------------------------
-    def _set_intensity(self, intensity: float) -> None:
+    def _set_intensity(self, intensity: float, timeout: float) -> None:
         if intensity <= 0.0:
-            self._submit("off", [(0.0, "stop", {"hand": self.hand})])
+            self._submit("off", [(0.0, "stop", {"hand": self.hand})], timeout)
         else:
             self._submit(f"intensity {intensity:g}",
-                         [(0.0, "duty", {"hand": self.hand, "duty": round(intensity, 3), "period_ms": 1000})])
+                         [(0.0, "duty", {"hand": self.hand, "duty": round(intensity, 3), "period_ms": 1000})],
+                         timeout)
 
-    def _play(self, pattern: Pattern) -> None:
+    def _play(self, pattern: Pattern, timeout: float) -> None:
         plan = hp.plan_pattern(((p.start, p.duration, p.intensity) for p in pattern.pulses),
                                self.max_update_rate_hz)
         if not plan.vibrations:
-            self._submit(f"play {pattern.name}", [(0.0, "stop", {"hand": self.hand})])
+            self._submit(f"play {pattern.name}", [(0.0, "stop", {"hand": self.hand})], timeout)
             return
         self._submit(f"play {pattern.name}",
-                     [(off, "vibrate", {"hand": self.hand, "ms": ms}) for off, ms in plan.vibrations])
+                     [(off, "vibrate", {"hand": self.hand, "ms": ms}) for off, ms in plan.vibrations], timeout)
 
     # scheduling ------------------------------------------------------------------------
     def _period(self) -> float:
@@ -281,7 +283,8 @@ class Hi5Vibrotactile(Vibrotactile):
             self._counts[outcome if r.sent == 0 else "preempted"] += 1
         self._queue.clear()
 
-    def _submit(self, label: str, schedule: list[tuple[float, str, dict[str, Any]]]) -> None:
+    def _submit(self, label: str, schedule: list[tuple[float, str, dict[str, Any]]],
+                timeout: float) -> None:
         self._raise_pending()
         req = _Request(label)
         with self._cv:
@@ -290,7 +293,7 @@ class Hi5Vibrotactile(Vibrotactile):
             now = self.clock.now()
             first = schedule[0][0]
             base = max(now, self._slot_open_at() - first)  # shift the schedule to the open slot
-            items = [_Queued(base + off, req, cmd, f) for off, cmd, f in schedule]
+            items = [_Queued(base + off, req, cmd, f, timeout) for off, cmd, f in schedule]
             sync = not self._inflight and items[0].due <= now
             head = None
             if sync:
@@ -347,7 +350,7 @@ class Hi5Vibrotactile(Vibrotactile):
     def _send(self, q: _Queued) -> None:
         with self._cv:
             self._counts["sent"] += 1
-        self._exchange(q.cmd, q.fields, self.timeout)
+        self._exchange(q.cmd, q.fields, q.timeout)
         with self._cv:
             self._counts["acked"] += 1
             self._note_samples(1)

@@ -226,6 +226,19 @@ def test_set_intensity_refuses_values_outside_0_1(rig, bad):
         assert dev.health.errors == 0
 
 
+def test_every_command_takes_a_per_call_timeout(rig):
+    with rig.make() as dev:
+        dev.play(FB2, timeout=2.0)
+        rig.next_slot(dev)
+        dev.set_intensity(0.5, timeout=2.0)
+        rig.next_slot(dev)
+        dev.off(timeout=2.0)
+        for bad in (math.nan, -1.0, "1"):
+            with pytest.raises(ValueError, match="timeout"):
+                dev.play(FB2, timeout=bad)
+        assert dev.health.errors == 0
+
+
 def test_play_needs_a_pattern(rig):
     with rig.make() as dev:
         with pytest.raises(TypeError, match="Pattern"):

@@ -75,10 +75,10 @@ class RecordingVibro(Vibrotactile):
     def _close(self):
         self.calls["close"] += 1
 
-    def _play(self, pattern):
+    def _play(self, pattern, timeout):
         self.log.append(("play", pattern))
 
-    def _set_intensity(self, intensity):
+    def _set_intensity(self, intensity, timeout):
         self.log.append(("intensity", intensity))
 
 

@@ -18,8 +18,8 @@ class Leaky(Vibrotactile):
     backend = "leaky"
     def _open(self): pass
     def _close(self): pass
-    def _play(self, pattern): pass
-    def _set_intensity(self, intensity): pass
+    def _play(self, pattern, timeout): pass
+    def _set_intensity(self, intensity, timeout): pass
 
 KEEP = []  # strong references, so the device cannot be garbage-collected (and closed) early
 '''
