@@ -1,4 +1,6 @@
-"""Simulated backends: synthetic sEMG (motor-unit model) and a recording vibration motor.
+"""Simulated backends: synthetic sEMG (motor-unit model), a recording vibration motor, and the
+pybullet robots (iiwa/Panda arms, WSG50 gripper, SpaceMouse, wiring test-bed) of one shared
+:class:`~semgpbd_sim.world.SimWorld`.
 
 Registered through the ``semgpbd`` entry-point group like any third-party plugin.
 """
@@ -12,3 +14,11 @@ def semgpbd_register_backends(registry) -> None:
                  description="synthetic forearm sEMG: motor-unit pools, IPFM firing, 8 bipolar electrodes")
     registry.add("vibrotactile", "sim", "semgpbd_sim.vibrotactile:SimVibrotactile",
                  description="records every pulse and intensity command with timestamps")
+    registry.add("arm", "sim-iiwa", "semgpbd_sim.arm:SimIiwa", requires=("pybullet",),
+                 description="KUKA LBR iiwa + WSG50 in pybullet, 1 kHz Cartesian impedance (seed 000 eqs 2, 4)")
+    registry.add("arm", "sim-panda", "semgpbd_sim.arm:SimPanda", requires=("pybullet",),
+                 description="Franka Panda + WSG50 in pybullet, 1 kHz Cartesian impedance (seed 000 eqs 2, 4)")
+    registry.add("gripper", "sim-wsg50", "semgpbd_sim.gripper:SimWsg50", requires=("pybullet",),
+                 description="Schunk WSG50-110 on the sim arm's flange, WSG grasp state machine")
+    registry.add("teleop", "sim-spacemouse", "semgpbd_sim.teleop:SimSpaceMouse", requires=("pybullet",),
+                 description="scripted/settable 6-axis twist (a virtual operator's SpaceMouse)")
