@@ -7,6 +7,7 @@ import platform
 
 from benchmarks.emg_bench import bench_emg
 from benchmarks.programming_bench import bench_programming
+from benchmarks.robot_bench import bench_robot
 
 __all__ = ["run_all"]
 
@@ -16,4 +17,5 @@ def run_all(*, quick: bool = False, seed: int = 0, progress=None) -> dict:
                              "platform": platform.platform()}}
     out.update(bench_emg(repeats=1000 if quick else 8000, seed=seed, progress=progress))
     out.update(bench_programming(seed=seed, progress=progress))
+    out.update(bench_robot(seed=seed, progress=progress))
     return out

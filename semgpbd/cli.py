@@ -263,6 +263,165 @@ def cmd_demo(args) -> int:
     raise SemgpbdError(f"unknown demo {name!r}")  # argparse choices keep us from here
 
 
+def _calibration_for(cfg: Config, path: str, say) -> "Any":
+    """Load the calibration; with a simulated armband and no file, calibrate its subject now."""
+    from semgpbd.clock import SimClock
+    from semgpbd.emg.calibration import CalibrationSettings
+    from semgpbd.emg.notch_highpass_rms import FilterSpec
+    from semgpbd.emg.protocol import CalibrationProtocol
+    from semgpbd.runtime.calibrate import calibrate_source
+    from semgpbd.runtime.devices import is_simulated
+    from semgpbd.storage.calibration_file import load_calibration
+
+    if Path(path).exists() or not is_simulated(cfg, "emg"):
+        return load_calibration(path)
+    import semgpbd
+
+    say(f"no calibration file {path}: calibrating the simulated subject first")
+    seed = int(cfg.get("session.seed"))
+    with semgpbd.open_device("emg", cfg, clock=SimClock(), **_sim_options(cfg, "emg", script="calibration")) as emg:
+        cal, _ = calibrate_source(
+            emg, protocol=CalibrationProtocol.from_config(cfg.section("calibration")),
+            spec=FilterSpec.from_config(cfg.section("emg"), emg.sample_rate),
+            settings=CalibrationSettings.from_config(cfg.section("calibration"), cfg.section("estimator"), seed))
+    return cal
+
+
+def cmd_teach(args) -> int:
+    import contextlib
+
+    from semgpbd.control.modes import ControlGains
+    from semgpbd.emg.notch_highpass_rms import FilterSpec
+    from semgpbd.registry import get_plugin_manager
+    from semgpbd.runtime.devices import open_session_devices
+    from semgpbd.runtime.replay import GripperSettings
+    from semgpbd.runtime.session import ProgrammingSession, session_parts_from_config
+    from semgpbd.runtime.teach import TeachSettings, run_teach
+    from semgpbd.storage.program_file import save_program
+
+    cfg = _config(args)
+    say = _progress(args)
+    cal = _calibration_for(cfg, args.calibration, say)
+    parts = session_parts_from_config(cfg)
+    seed = int(cfg.get("session.seed"))
+    with contextlib.ExitStack() as stack:
+        devices, clock = open_session_devices(cfg, ["emg", "vibrotactile", "arm", "gripper", "teleop"],
+                                              stack=stack)
+        for need in ("emg", "arm"):
+            if need not in devices:
+                raise SemgpbdError(f"teaching needs a '{need}' device; configure [devices.{need}]")
+        emg = devices["emg"]
+        session = ProgrammingSession(cal, spec=FilterSpec.from_config(cfg.section("emg"), emg.sample_rate),
+                                     vibro=None if args.no_feedback else devices.get("vibrotactile"), **parts)
+        operator = get_plugin_manager().hook.semgpbd_make_operator(
+            task="wiring", devices=devices, seed=seed, feedback=not args.no_feedback, options={})
+        if operator is not None:
+            say("simulated devices: a virtual operator demonstrates the wiring task (seed 000 §III-B)")
+        else:
+            print("Teach by hand: guide the arm; SpaceMouse button 0 switches kinesthetic/teleoperated, "
+                  "button 1 ends. Stiffen to program (FB#1 ... FB#4).", file=sys.stderr)
+        rp = cfg.section("replay")
+        grip = GripperSettings(grasp_width_m=rp["grasp_width_m"], open_width_m=rp["open_width_m"],
+                               speed_m_s=rp["speed_m_s"], force_n=rp["force_n"])
+        if "gripper" in devices:
+            devices["gripper"].move(grip.open_width_m, grip.speed_m_s)
+        res = run_teach(arm=devices["arm"], emg=emg, session=session, clock=clock,
+                        gains=ControlGains.from_config(cfg.section("control")),
+                        gripper=devices.get("gripper"), teleop=devices.get("teleop"), operator=operator,
+                        settings=TeachSettings(rate_hz=float(cfg.get("session.rate_hz")),
+                                               max_seconds=args.max_seconds),
+                        gripper_settings=grip, progress=say,
+                        metadata={"task": "wiring", "robot": f"arm/{cfg.device('arm')[1]}",
+                                  "created": _now_iso(), "calibration_vaf": cal.vaf})
+        scene = getattr(getattr(devices["arm"], "world", None), "scene", None)
+        scene_report = scene.report() if scene is not None else None
+    out = save_program(res.program, args.out)
+    prog = res.program
+    doc = {"path": str(out.resolve()), "duration_s": prog.duration, "samples": len(prog),
+           "ended_by": res.ended_by, "events": [e.kind for e in res.events],
+           "gripper_actions": [(round(a.t, 3), a.action) for a in prog.gripper_actions()],
+           "high_compliance_s": float(prog.compliance.sum() / prog.rate_hz),
+           "teleoperated_s": float((prog.mode == 1).sum() / prog.rate_hz), "scene": scene_report}
+
+    def human():
+        print(f"program written to {out} ({prog.duration:.1f} s, {len(prog)} samples)")
+        print(f"  programming events: {', '.join(doc['events']) or 'none'}")
+        print(f"  gripper actions: {doc['gripper_actions']}; high compliance for {doc['high_compliance_s']:.1f} s")
+
+    _emit(args, doc, human)
+    return 0
+
+
+def _parse_mm_pair(text: str | None) -> tuple[float, float]:
+    if not text:
+        return (0.0, 0.0)
+    try:
+        dx, dy = (float(v) for v in text.split(","))
+    except ValueError:
+        raise SemgpbdError(f"--displace-mm needs DX,DY in mm (e.g. 5,0), got {text!r}") from None
+    return dx / 1000.0, dy / 1000.0
+
+
+def cmd_replay(args) -> int:
+    import contextlib
+
+    from semgpbd.control.modes import ControlGains
+    from semgpbd.errors import SafetyStop
+    from semgpbd.runtime.devices import open_session_devices
+    from semgpbd.runtime.replay import GripperSettings, SafetyLimits, approach, run_replay
+    from semgpbd.storage.program_file import load_program
+
+    cfg = _config(args)
+    say = _progress(args)
+    program = load_program(args.program)
+    if args.compliance != "program":
+        program = program.with_compliance(1.0 if args.compliance == "high" else 0.0)
+    dx, dy = _parse_mm_pair(args.displace_mm)
+    gains = ControlGains.from_config(cfg.section("control"))
+    rp = cfg.section("replay")
+    limits = SafetyLimits.from_config(rp)
+    grip = GripperSettings(grasp_width_m=rp["grasp_width_m"], open_width_m=rp["open_width_m"],
+                           speed_m_s=rp["speed_m_s"], force_n=rp["force_n"])
+    stop_reason = None
+    with contextlib.ExitStack() as stack:
+        devices, clock = open_session_devices(cfg, ["arm", "gripper"], stack=stack)
+        arm, gripper = devices["arm"], devices.get("gripper")
+        scene = getattr(getattr(arm, "world", None), "scene", None)
+        if scene is not None:
+            scene.displace(dx, dy)
+            scene.reset_monitor()
+        elif dx or dy:
+            raise SemgpbdError("--displace-mm moves the simulated test-bed; this arm has none")
+        if gripper is not None:
+            gripper.move(grip.open_width_m, grip.speed_m_s)
+        approach(program, arm, clock, stiffness_for=lambda c: gains.gains_for("replay", c))
+        say(f"replaying {args.program} ({program.duration:.1f} s) with T4 displaced "
+            f"{dx * 1000:.1f}, {dy * 1000:.1f} mm" if scene is not None else f"replaying {args.program}")
+        try:
+            res = run_replay(program, arm, gripper, clock, speed=args.speed,
+                             stiffness_for=lambda c: gains.gains_for("replay", c), limits=limits,
+                             gripper_settings=grip)
+        except SafetyStop as exc:
+            res = exc.result
+            stop_reason = res.stop_reason
+            say(f"SAFETY STOP: {stop_reason}")
+        report = scene.report() if scene is not None else {}
+    peak = max(res.peak_force_n, float(report.get("peak_force_n", 0.0)))
+    success = res.completed and bool(report.get("success", True))
+    doc = {"success": success, "peak_force_n": peak, "inserted": report.get("inserted"),
+           "gates_passed": report.get("gates_passed"), "safety_stop": stop_reason,
+           "completed": res.completed, "displaced_mm": [dx * 1000, dy * 1000],
+           "compliance": args.compliance, "replay": res.to_dict(), "scene": report or None}
+
+    def human():
+        print(f"replay {'SUCCEEDED' if success else 'FAILED'}: peak contact force {peak:.1f} N"
+              + (f", inserted {report.get('inserted')}, gates {report.get('gates_passed')}" if report else "")
+              + (f"; stopped: {stop_reason}" if stop_reason else ""))
+
+    _emit(args, doc, human)
+    return 0 if success else 1
+
+
 def cmd_bench(args) -> int:
     from benchmarks.suite import run_all
 
@@ -315,6 +474,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="output directory (default semgpbd-out/<demo>)")
     s.add_argument("--seed", type=int, default=None, help="seed (default: session.seed from config)")
     s.set_defaults(func=cmd_demo)
+
+    s = sub.add_parser("teach", parents=[common], help="demonstrate the task and save the program")
+    s.add_argument("--out", default="semgpbd-program.json", help="program file to write")
+    s.add_argument("--calibration", default=DEFAULT_CALIBRATION,
+                   help="calibration file (a simulated armband is calibrated when it is missing)")
+    s.add_argument("--no-feedback", action="store_true", help="no vibrotactile feedback")
+    s.add_argument("--max-seconds", type=float, default=600.0, help="end the demonstration after this")
+    s.set_defaults(func=cmd_teach)
+
+    s = sub.add_parser("replay", parents=[common], help="replay a taught program with its compliance")
+    s.add_argument("program", help="program file (from semgpbd teach)")
+    s.add_argument("--displace-mm", help="move the simulated insertion hole T4 by DX,DY mm")
+    s.add_argument("--speed", type=float, default=1.0, help="time scaling (0.5 = half speed)")
+    s.add_argument("--compliance", choices=["program", "low", "high"], default="program",
+                   help="replay with the programmed compliance, or low/high throughout (ablation)")
+    s.set_defaults(func=cmd_replay)
 
     s = sub.add_parser("bench", parents=[common], help="measure performance against baselines")
     s.add_argument("--quick", action="store_true", help="fewer repetitions")

@@ -28,3 +28,16 @@ def semgpbd_register_backends(registry) -> None:  # type: ignore[empty-body]
 
     .. versionadded:: 0.1
     """
+
+
+@hookspec(firstresult=True)
+def semgpbd_make_operator(task: str, devices: dict, seed: int, feedback: bool, options: dict):  # type: ignore[empty-body]
+    """Return a virtual operator that can perform ``task`` ("wiring", ...) on these opened
+    ``devices`` (role → device), or None when it cannot drive them (e.g. real hardware).
+
+    The operator has ``act(t: float) -> OperatorAction`` (see semgpbd.runtime.teach), called
+    once per session tick; simulation plugins provide one so that ``semgpbd teach`` and the
+    demos run end to end without a person.
+
+    .. versionadded:: 0.1
+    """

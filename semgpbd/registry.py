@@ -22,7 +22,7 @@ from semgpbd import hookspecs
 from semgpbd.errors import BackendNotFoundError, BackendUnavailableError
 
 __all__ = ["KINDS", "BackendSpec", "BackendRegistry", "make_plugin_manager", "build_registry",
-           "get_registry"]
+           "get_registry", "get_plugin_manager"]
 
 #: Device kinds and the interface each one implements (see semgpbd.drivers).
 KINDS: dict[str, str] = {
@@ -235,12 +235,23 @@ def build_registry(pm: pluggy.PluginManager) -> BackendRegistry:
 
 _lock = threading.Lock()
 _registry: BackendRegistry | None = None
+_pm: pluggy.PluginManager | None = None
+
+
+def get_plugin_manager(*, refresh: bool = False) -> pluggy.PluginManager:
+    """The process-wide plugin manager of the installed plugins (cached)."""
+    global _pm
+    with _lock:
+        if _pm is None or refresh:
+            _pm = make_plugin_manager()
+        return _pm
 
 
 def get_registry(*, refresh: bool = False) -> BackendRegistry:
     """The process-wide registry built from the installed plugins (cached)."""
     global _registry
+    pm = get_plugin_manager(refresh=refresh)
     with _lock:
         if _registry is None or refresh:
-            _registry = build_registry(make_plugin_manager())
+            _registry = build_registry(pm)
         return _registry

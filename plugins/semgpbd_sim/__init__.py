@@ -22,3 +22,13 @@ def semgpbd_register_backends(registry) -> None:
                  description="Schunk WSG50-110 on the sim arm's flange, WSG grasp state machine")
     registry.add("teleop", "sim-spacemouse", "semgpbd_sim.teleop:SimSpaceMouse", requires=("pybullet",),
                  description="scripted/settable 6-axis twist (a virtual operator's SpaceMouse)")
+
+
+@hookimpl
+def semgpbd_make_operator(task, devices, seed, feedback, options):
+    """A virtual operator for ``task`` on simulated devices (None on real hardware)."""
+    if task != "wiring":
+        return None
+    from semgpbd_sim.operator import make_wiring_operator
+
+    return make_wiring_operator(devices, seed, feedback, options)

@@ -23,7 +23,7 @@ from semgpbd.errors import SafetyStop
 from semgpbd.pbd.program import Program
 from semgpbd.pbd.replay_plan import ReplayPlan
 
-__all__ = ["SafetyLimits", "GripperSettings", "ReplayResult", "run_replay"]
+__all__ = ["SafetyLimits", "GripperSettings", "ReplayResult", "run_replay", "approach"]
 
 StiffnessFn = Callable[[float], tuple[np.ndarray, np.ndarray]]
 
@@ -102,8 +102,14 @@ def run_replay(program: Program, arm: RobotArm, gripper: Gripper | None, clock: 
     n_ticks = int(np.ceil(plan.duration / dt)) + 1
     last_report = -1.0
     prev: np.ndarray | None = None
+    prev_time = 0.0
     for k in range(n_ticks):
         t = k * dt
+        now = clock.now()
+        if now > t0 + t + dt:
+            # a blocking call (a gripper action, a slow link) ran past this tick: the program
+            # waits rather than jumping ahead, so the arm never has to catch up
+            t0 = now - t
         clock.sleep_until(t0 + t)
         sp = plan.at(t)
         if np.any(sp.position < lo) or np.any(sp.position > hi):
@@ -135,8 +141,9 @@ def run_replay(program: Program, arm: RobotArm, gripper: Gripper | None, clock: 
             _hold(arm, stiffness_for)
             raise _stop(res, f"contact force {force:.1f} N exceeds the {limits.max_force_n:.1f} N limit "
                              f"at t = {t:.2f} s")
+        now = clock.now()
         if prev is not None:
-            v = float(np.linalg.norm(st.tcp.position - prev)) / dt
+            v = float(np.linalg.norm(st.tcp.position - prev)) / max(now - prev_time, dt)
             res.max_speed_m_s = max(res.max_speed_m_s, v)
             if v > limits.max_speed_m_s:
                 _hold(arm, stiffness_for)
@@ -145,7 +152,7 @@ def run_replay(program: Program, arm: RobotArm, gripper: Gripper | None, clock: 
         if np.any(st.tcp.position < lo) or np.any(st.tcp.position > hi):
             _hold(arm, stiffness_for)
             raise _stop(res, f"workspace: the TCP left the box at {np.round(st.tcp.position, 3).tolist()} m")
-        prev = st.tcp.position
+        prev, prev_time = st.tcp.position, now
         if progress is not None and t - last_report >= 1.0:
             last_report = t
             progress(t / max(plan.duration, 1e-9))
@@ -158,3 +165,30 @@ def _stop(res: ReplayResult, reason: str) -> SafetyStop:
     exc = SafetyStop(f"replay stopped, the arm is holding: {reason}")
     exc.result = res
     return exc
+
+
+def approach(program: Program, arm: RobotArm, clock: Clock, *, stiffness_for: StiffnessFn,
+             speed_m_s: float = 0.05, rate_hz: float = 250.0, settle_s: float = 0.3,
+             tolerance_m: float = 0.002) -> float:
+    """Bring the TCP to the program's first pose in a straight line (stiff, ``speed_m_s``)
+    before a replay; returns the distance travelled (m). Nothing moves when already there."""
+    arm.set_mode(ArmMode.REPLAY)
+    start = arm.state().tcp
+    goal = Pose(program.position[0], program.orientation[0])
+    dist = float(np.linalg.norm(goal.position - start.position))
+    K, D = stiffness_for(0.0)
+    dt = 1.0 / rate_hz
+    n = int(np.ceil(dist / speed_m_s / dt)) if dist > tolerance_m else 0
+    t0 = clock.now()
+    q0, q1 = start.orientation, goal.orientation
+    if q0 @ q1 < 0:
+        q1 = -q1
+    for i in range(1, n + 1):
+        a = i / n
+        q = (1 - a) * q0 + a * q1
+        arm.command(Pose(start.position + a * (goal.position - start.position), q / np.linalg.norm(q)), K, D)
+        clock.sleep_until(t0 + i * dt)
+    for i in range(int(settle_s * rate_hz)):
+        arm.command(goal, K, D)
+        clock.sleep_until(t0 + (n + i + 1) * dt)
+    return dist

@@ -212,8 +212,8 @@ def test_role_that_is_not_a_kind_needs_a_kind(write):
 
 def test_new_role_without_a_backend_is_an_error(write):
     with pytest.raises(ConfigError) as info:
-        load_config(write("[devices.gripper]\noptions = { address = 'tcp://1.2.3.4:1000' }\n"))
-    assert info.value.key == "devices.gripper.backend"
+        load_config(write("[devices.force]\noptions = { address = 'can://virtual/0' }\n"))
+    assert info.value.key == "devices.force.backend"
 
 
 def test_unknown_profile_suggests_the_nearest(write):

@@ -1,0 +1,197 @@
+"""Teaching session: kinesthetic and teleoperated demonstration with sEMG programming.
+
+Seed 000 §II-A/§II-D: the operator guides the arm by hand (kinesthetic: gravity compensation)
+or with a SpaceMouse (teleoperated: stiff tracking of the integrated twist), and programs the
+gripper and the compliance with co-contraction; the FSM's actions are carried out at once
+(the gripper closes on the cable when programmed) and confirmed by vibration. The recorder
+samples pose, joints, mode, CC-level and the programmed state at the session rate.
+
+The loop is the same for real and simulated devices: it advances on the injected clock; a
+virtual operator (from a simulation plugin) acts once per tick when given. Buttons of the
+teleop input: 0 toggles kinesthetic/teleoperated, 1 ends the demonstration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from semgpbd.clock import Clock
+from semgpbd.control.impedance import quat_multiply
+from semgpbd.control.modes import ControlGains
+from semgpbd.drivers.arm import ArmMode, Pose, RobotArm
+from semgpbd.drivers.emg import EmgSource
+from semgpbd.drivers.gripper import Gripper
+from semgpbd.drivers.teleop import TeleopInput
+from semgpbd.errors import DeviceTimeoutError
+from semgpbd.pbd.program import Program, Recorder
+from semgpbd.programming.fsm import Event
+from semgpbd.runtime.replay import GripperSettings
+from semgpbd.runtime.session import ProgrammingSession
+
+__all__ = ["OperatorAction", "Operator", "TeachSettings", "TeachResult", "run_teach"]
+
+MODE_BUTTON, DONE_BUTTON = 0, 1
+
+
+@dataclass(frozen=True)
+class OperatorAction:
+    """What a virtual operator did this tick besides moving: ask for a mode, or finish."""
+
+    mode: str | None = None   # "kinesthetic" | "teleoperated"
+    done: bool = False
+
+
+class Operator(Protocol):
+    def act(self, t: float) -> OperatorAction: ...
+
+
+@dataclass(frozen=True)
+class TeachSettings:
+    rate_hz: float = 250.0        # recorder / session rate (seed 000: 250 Hz)
+    max_seconds: float = 600.0    # a demonstration longer than this ends by itself
+    start_mode: str = "kinesthetic"
+    #: how far the teleoperated set-point may run ahead of the tool (m): when the tool is
+    #: blocked (contact) the set-point stops there instead of winding up a large force
+    teleop_lead_m: float = 0.005
+
+
+@dataclass
+class TeachResult:
+    program: Program
+    events: list[Event] = field(default_factory=list)
+    duration_s: float = 0.0
+    ended_by: str = ""
+    trace_t: np.ndarray = field(default_factory=lambda: np.empty(0))
+    trace_cc: np.ndarray = field(default_factory=lambda: np.empty(0))
+
+
+def _integrate_twist(sp: Pose, linear, angular, dt: float, tcp: np.ndarray, lead: float) -> Pose:
+    """Set-point + twist·dt (angular velocity in the base frame), kept within ``lead`` of the TCP."""
+    pos = sp.position + np.asarray(linear, dtype=float) * dt
+    off = pos - tcp
+    n = float(np.linalg.norm(off))
+    if n > lead:
+        pos = tcp + off * (lead / n)
+    w = np.asarray(angular, dtype=float) * dt
+    ang = float(np.linalg.norm(w))
+    q = sp.orientation
+    if ang > 0:
+        axis = w / ang
+        dq = np.concatenate((axis * np.sin(ang / 2), [np.cos(ang / 2)]))
+        q = quat_multiply(dq, q)
+    return Pose(pos, q)
+
+
+def run_teach(*, arm: RobotArm, emg: EmgSource, session: ProgrammingSession, clock: Clock,
+              gains: ControlGains, gripper: Gripper | None = None, teleop: TeleopInput | None = None,
+              operator: Operator | None = None, settings: TeachSettings = TeachSettings(),
+              gripper_settings: GripperSettings = GripperSettings(), journal=None,
+              metadata: dict[str, Any] | None = None,
+              progress: Callable[[str], None] | None = None) -> TeachResult:
+    """Run one demonstration until the operator (or button 1) ends it; returns the program."""
+    say = progress or (lambda _m: None)
+    dt = 1.0 / settings.rate_hz
+    rec = Recorder(settings.rate_hz, compliance_kind="continuous" if session.mode == "continuous" else "binary")
+    mode = settings.start_mode
+    arm.set_mode(ArmMode(mode))
+    setpoint: Pose | None = None
+    gripper_closed = False
+    cc_last = 0.0
+    cc_t: list[np.ndarray] = []
+    cc_v: list[np.ndarray] = []
+    fs = emg.sample_rate
+    emg.start()
+    t0 = clock.now()
+    emg_due = t0
+    buttons_before: frozenset[int] = frozenset()
+    ended_by = "time limit"
+    k = 0
+    try:
+        while True:
+            t = t0 + k * dt
+            now = clock.now()
+            if now > t + dt:
+                # a blocking call (the gripper closing) ran past this tick: the recording
+                # pauses with it, so replay sees the action at one instant, as it will run it
+                t0 = now - k * dt
+                t = now
+            clock.sleep_until(t)
+            act = operator.act(t) if operator is not None else OperatorAction()
+            # -- EMG: every chunk due by now, through the pipeline, FSM and feedback ---------
+            while emg_due <= t:
+                try:
+                    chunk = emg.read(timeout=0.1)
+                except DeviceTimeoutError:
+                    session.idle(t)
+                    break
+                res = session.process(chunk.t, chunk.data)
+                n = len(chunk)
+                emg_due = float(chunk.t[-1]) + 1.0 / fs * (n if n else 1)
+                cc_last = float(res.estimate.cc[-1]) if n else cc_last
+                cc_t.append(chunk.t)
+                cc_v.append(res.estimate.cc)
+                if journal is not None:
+                    journal.append_emg(chunk.t, chunk.sequence, chunk.data)
+                    journal.append_estimates(chunk.t, res.estimate.cc, res.estimate.closure, every=5)
+                for e in res.events:
+                    rec.add_event(e.to_dict())
+                    if journal is not None:
+                        journal.append_event(e.t, e.kind, e.to_dict())
+                    say(f"t {e.t - t0:6.2f} s  {e.kind} -> gripper {e.gripper}, compliance {e.compliance}")
+                    if e.kind == "gripper" and gripper is not None:
+                        g = gripper_settings
+                        if e.gripper == "closed":
+                            gripper.grasp(g.grasp_width_m, g.speed_m_s, g.force_n)
+                        else:
+                            gripper.release(g.open_width_m, g.speed_m_s)
+                for c in res.commands:
+                    if journal is not None:
+                        journal.append_feedback(c.t, c.op, c.pattern.name if c.pattern else None, c.intensity)
+            gripper_closed = session.fsm.gripper == "closed"
+            # -- mode and teleoperation ---------------------------------------------------------
+            sample = teleop.read(timeout=0.1) if teleop is not None else None
+            pressed = sample.buttons - buttons_before if sample is not None else frozenset()
+            buttons_before = sample.buttons if sample is not None else frozenset()
+            want = act.mode
+            if MODE_BUTTON in pressed:
+                want = "teleoperated" if mode == "kinesthetic" else "kinesthetic"
+            if want is not None and want != mode:
+                mode = want
+                arm.set_mode(ArmMode(mode))
+                setpoint = None
+                say(f"t {t - t0:6.2f} s  mode -> {mode}")
+            st = arm.state()
+            if mode == "teleoperated":
+                if setpoint is None:
+                    setpoint = st.tcp
+                if sample is not None:
+                    setpoint = _integrate_twist(setpoint, sample.linear, sample.angular, dt,
+                                                st.tcp.position, settings.teleop_lead_m)
+                K, D = gains.gains_for("teleoperated")
+                arm.command(setpoint, K, D)
+            compliance = (session.continuous.level if session.mode == "continuous"
+                          else 1.0 if session.fsm.compliance == "high" else 0.0)
+            rec.add(t - t0, st.tcp.position, st.tcp.orientation, mode=mode, compliance=compliance,
+                    gripper_closed=gripper_closed, cc=cc_last, q=st.q)
+            if journal is not None:
+                journal.append_robot(t - t0, st.tcp.position, st.tcp.orientation, st.wrench[:3], mode=mode,
+                                     compliance=compliance, gripper_closed=gripper_closed)
+                journal.maybe_commit()
+            k += 1
+            if act.done:
+                ended_by = "operator"
+                break
+            if DONE_BUTTON in pressed:
+                ended_by = "button"
+                break
+            if k * dt >= settings.max_seconds:
+                break
+    finally:
+        emg.stop()
+    program = rec.to_program({**(metadata or {}), "ended_by": ended_by})
+    return TeachResult(program=program, events=list(session.events), duration_s=k * dt, ended_by=ended_by,
+                       trace_t=np.concatenate(cc_t) - t0 if cc_t else np.empty(0),
+                       trace_cc=np.concatenate(cc_v) if cc_v else np.empty(0))
