@@ -297,6 +297,7 @@ def cmd_teach(args) -> int:
     from semgpbd.runtime.replay import GripperSettings
     from semgpbd.runtime.session import ProgrammingSession, session_parts_from_config
     from semgpbd.runtime.teach import TeachSettings, run_teach
+    from semgpbd.storage.journal import SessionJournal
     from semgpbd.storage.program_file import save_program
 
     cfg = _config(args)
@@ -325,7 +326,14 @@ def cmd_teach(args) -> int:
                                speed_m_s=rp["speed_m_s"], force_n=rp["force_n"])
         if "gripper" in devices:
             devices["gripper"].move(grip.open_width_m, grip.speed_m_s)
-        res = run_teach(arm=devices["arm"], emg=emg, session=session, clock=clock,
+        journal_path = _fresh_path(Path(args.journal) if args.journal else Path(str(args.out) + ".journal"))
+        journal = stack.enter_context(SessionJournal(journal_path, meta={
+            "kind": "teach", "task": "wiring", "seed": seed, "feedback": not args.no_feedback,
+            "created": _now_iso(), "config": cfg.path}))
+        scene0 = getattr(getattr(devices["arm"], "world", None), "scene", None)
+        if scene0 is not None:
+            journal.set_meta("locations", {k: list(map(float, v)) for k, v in scene0.nominal_locations.items()})
+        res = run_teach(arm=devices["arm"], emg=emg, session=session, clock=clock, journal=journal,
                         gains=ControlGains.from_config(cfg.section("control")),
                         gripper=devices.get("gripper"), teleop=devices.get("teleop"), operator=operator,
                         settings=TeachSettings(rate_hz=float(cfg.get("session.rate_hz")),
@@ -337,7 +345,8 @@ def cmd_teach(args) -> int:
         scene_report = scene.report() if scene is not None else None
     out = save_program(res.program, args.out)
     prog = res.program
-    doc = {"path": str(out.resolve()), "duration_s": prog.duration, "samples": len(prog),
+    doc = {"path": str(out.resolve()), "journal": str(journal_path.resolve()),
+           "duration_s": prog.duration, "samples": len(prog),
            "ended_by": res.ended_by, "events": [e.kind for e in res.events],
            "gripper_actions": [(round(a.t, 3), a.action) for a in prog.gripper_actions()],
            "high_compliance_s": float(prog.compliance.sum() / prog.rate_hz),
@@ -350,6 +359,17 @@ def cmd_teach(args) -> int:
 
     _emit(args, doc, human)
     return 0
+
+
+def _fresh_path(p: Path) -> Path:
+    """``p``, or ``p`` with -1, -2, ... before the suffix when it exists (journals are never overwritten)."""
+    if not p.exists():
+        return p
+    for i in range(1, 10000):
+        q = p.with_name(f"{p.stem}-{i}{p.suffix}")
+        if not q.exists():
+            return q
+    raise SemgpbdError(f"too many journals named like {p}")
 
 
 def _parse_mm_pair(text: str | None) -> tuple[float, float]:
@@ -481,6 +501,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="calibration file (a simulated armband is calibrated when it is missing)")
     s.add_argument("--no-feedback", action="store_true", help="no vibrotactile feedback")
     s.add_argument("--max-seconds", type=float, default=600.0, help="end the demonstration after this")
+    s.add_argument("--journal", help="session journal to write (default: PROGRAM.journal, never overwritten)")
     s.set_defaults(func=cmd_teach)
 
     s = sub.add_parser("replay", parents=[common], help="replay a taught program with its compliance")

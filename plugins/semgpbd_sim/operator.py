@@ -50,6 +50,7 @@ class _Step:
     speed: float = 0.1
     action: str = ""                  # program: "gripper" | "compliance"
     seconds: float = 0.0
+    phase: str = ""                   # task phase it belongs to (seed 000 Fig. 8a)
 
 
 class WiringOperator:
@@ -68,6 +69,7 @@ class WiringOperator:
         self._w: np.ndarray | None = None
         self._prog: dict[str, Any] = {}
         self._felt = 0
+        self._phase = ""
         self.log: list[tuple[float, str]] = []
 
     # -- the task of seed 000 §III-B3 ----------------------------------------------------------
@@ -78,25 +80,28 @@ class WiringOperator:
         v = self.traits.speed_m_s
         g1 = gates["G1"]
         past_g4 = loc["G4"] + 0.04 * gates["G4"].direction
-        return [
-            _Step("move", loc["T1"] + [0, 0, 0.04], v),
-            _Step("move", loc["T1"], 0.04),
-            _Step("program", action="gripper"),          # close on the cable extremity
-            _Step("move", loc["T1"] + up, v),
-            _Step("move", loc["G1"] - 0.04 * g1.direction + up, v),
-            _Step("move", loc["G1"] - 0.04 * g1.direction, v),
-            _Step("move", loc["G1"], v), _Step("move", loc["G2"], v), _Step("move", loc["G3"], v),
-            _Step("move", loc["T2"], v),
-            _Step("button"),                             # to the teleoperated zone
-            _Step("move", loc["G4"], v), _Step("move", past_g4, v),
-            _Step("move", past_g4 + [0, 0, loc["T3"][2] - past_g4[2]], v),
-            _Step("move", loc["T3"], v),
-            _Step("program", action="compliance"),       # high compliance for the insertion
-            _Step("move", loc["T4"], 0.02),
-            _Step("program", action="gripper"),          # open: the cable is inserted
-            _Step("move", loc["T3"], 0.05),
-            _Step("done"),
+        steps = [
+            ("S->T1", _Step("move", loc["T1"] + [0, 0, 0.04], v)),
+            ("S->T1", _Step("move", loc["T1"], 0.04)),
+            ("T1 program", _Step("program", action="gripper")),   # close on the cable extremity
+            ("T1->T2", _Step("move", loc["T1"] + up, v)),
+            ("T1->T2", _Step("move", loc["G1"] - 0.04 * g1.direction + up, v)),
+            ("T1->T2", _Step("move", loc["G1"] - 0.04 * g1.direction, v)),
+            ("T1->T2", _Step("move", loc["G1"], v)), ("T1->T2", _Step("move", loc["G2"], v)),
+            ("T1->T2", _Step("move", loc["G3"], v)), ("T1->T2", _Step("move", loc["T2"], v)),
+            ("T2->T3", _Step("button")),                            # to the teleoperated zone
+            ("T2->T3", _Step("move", loc["G4"], v)), ("T2->T3", _Step("move", past_g4, v)),
+            ("T2->T3", _Step("move", past_g4 + [0, 0, loc["T3"][2] - past_g4[2]], v)),
+            ("T2->T3", _Step("move", loc["T3"], v)),
+            ("T3 program", _Step("program", action="compliance")),  # high compliance to insert
+            ("T3->T4", _Step("move", loc["T4"], 0.02)),
+            ("T4 program", _Step("program", action="gripper")),     # open: the cable is in
+            ("T4->T3", _Step("move", loc["T3"], 0.05)),
+            ("end", _Step("done")),
         ]
+        for label, step in steps:
+            step.phase = label
+        return [step for _, step in steps]
 
     # -- per tick --------------------------------------------------------------------------------
     def act(self, t: float) -> OperatorAction:
@@ -106,10 +111,13 @@ class WiringOperator:
             self._hand(t, x, st, None)
             return OperatorAction(done=True)
         step = self.plan[self.i]
+        new_phase = None
         if self._step_t0 is None:
             self._step_t0 = t
             self._begin(step, t, x)
-        out = OperatorAction()
+            if step.phase != self._phase:
+                self._phase = new_phase = step.phase
+        out = OperatorAction(phase=new_phase)
         if step.kind == "move":
             w = self._advance_w(step, t, x)
             self._drive(t, x, st, w)
@@ -127,7 +135,7 @@ class WiringOperator:
         elif step.kind == "done":
             self._drive(t, x, st, self._w if self._w is not None else x)
             self._next(t)
-            out = OperatorAction(done=True)
+            out = OperatorAction(done=True, phase=new_phase)
         return out
 
     def _begin(self, step: _Step, t: float, x: np.ndarray) -> None:

@@ -42,6 +42,7 @@ class OperatorAction:
 
     mode: str | None = None   # "kinesthetic" | "teleoperated"
     done: bool = False
+    phase: str | None = None  # a new task phase began (journaled, e.g. "T1->T2")
 
 
 class Operator(Protocol):
@@ -112,14 +113,14 @@ def run_teach(*, arm: RobotArm, emg: EmgSource, session: ProgrammingSession, clo
     try:
         while True:
             t = t0 + k * dt
-            now = clock.now()
-            if now > t + dt:
-                # a blocking call (the gripper closing) ran past this tick: the recording
-                # pauses with it, so replay sees the action at one instant, as it will run it
-                t0 = now - k * dt
-                t = now
+            # after a blocking call (the gripper closing takes ~0.5 s) the next ticks run at once
+            # and record the arm holding still, as it did: the program keeps real elapsed time
             clock.sleep_until(t)
             act = operator.act(t) if operator is not None else OperatorAction()
+            if act.phase is not None:
+                rec.add_event({"t": t - t0, "kind": "phase", "phase": act.phase})
+                if journal is not None:
+                    journal.append_event(t - t0, "phase", {"phase": act.phase})
             # -- EMG: every chunk due by now, through the pipeline, FSM and feedback ---------
             while emg_due <= t:
                 try:
@@ -133,13 +134,13 @@ def run_teach(*, arm: RobotArm, emg: EmgSource, session: ProgrammingSession, clo
                 cc_last = float(res.estimate.cc[-1]) if n else cc_last
                 cc_t.append(chunk.t)
                 cc_v.append(res.estimate.cc)
-                if journal is not None:
-                    journal.append_emg(chunk.t, chunk.sequence, chunk.data)
-                    journal.append_estimates(chunk.t, res.estimate.cc, res.estimate.closure, every=5)
+                if journal is not None:  # journal times are s from the session start, like the program
+                    journal.append_emg(chunk.t - t0, chunk.sequence, chunk.data)
+                    journal.append_estimates(chunk.t - t0, res.estimate.cc, res.estimate.closure, every=5)
                 for e in res.events:
-                    rec.add_event(e.to_dict())
+                    rec.add_event({**e.to_dict(), "t": e.t - t0})
                     if journal is not None:
-                        journal.append_event(e.t, e.kind, e.to_dict())
+                        journal.append_event(e.t - t0, e.kind, {**e.to_dict(), "t": e.t - t0})
                     say(f"t {e.t - t0:6.2f} s  {e.kind} -> gripper {e.gripper}, compliance {e.compliance}")
                     if e.kind == "gripper" and gripper is not None:
                         g = gripper_settings
@@ -149,7 +150,8 @@ def run_teach(*, arm: RobotArm, emg: EmgSource, session: ProgrammingSession, clo
                             gripper.release(g.open_width_m, g.speed_m_s)
                 for c in res.commands:
                     if journal is not None:
-                        journal.append_feedback(c.t, c.op, c.pattern.name if c.pattern else None, c.intensity)
+                        journal.append_feedback(c.t - t0, c.op, c.pattern.name if c.pattern else None,
+                                                c.intensity)
             gripper_closed = session.fsm.gripper == "closed"
             # -- mode and teleoperation ---------------------------------------------------------
             sample = teleop.read(timeout=0.1) if teleop is not None else None
