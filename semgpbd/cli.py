@@ -243,8 +243,10 @@ def cmd_demo(args) -> int:
 
     cfg = _config(args)
     say = _progress(args)
-    name = args.name or "cc-sim"
+    name = args.name or "wiring"
     out = Path(args.out or f"semgpbd-out/{name}")
+    if name == "wiring":
+        return _demo_wiring(args, cfg, out, say)
     if name == "cc-sim":
         res = run_cc_sim(cfg, seed=args.seed, progress=say)
         png = plot_cc_sim(res, out / "cc_sim.png")
@@ -442,6 +444,65 @@ def cmd_replay(args) -> int:
     return 0 if success else 1
 
 
+def _demo_wiring(args, cfg: Config, out: Path, say) -> int:
+    import time as _time
+
+    from semgpbd.runtime.demo_wiring import run_wiring_demo
+    from semgpbd.storage.atomic import write_json_atomic
+
+    started = _time.monotonic()  # wall time of the run, for the report only
+    doc = run_wiring_demo(cfg, subjects=args.subjects or 10, repetitions=args.repetitions,
+                          feedback=not args.no_feedback, seed=args.seed, out_dir=out,
+                          workers=args.workers, study_repetitions=args.study_repetitions, progress=say)
+    say("building the figures from the session journals")
+    try:
+        from semgpbd.runtime.report import build_report
+
+        rep = build_report([out / "subjects"], out / "figures")
+        doc["figures"] = {k: str(v) for k, v in rep.get("figures", {}).items()}
+    except ImportError:  # the report module is optional for the numbers
+        doc["figures"] = {}
+    doc["wall_s"] = _time.monotonic() - started
+    write_json_atomic(out / "summary.json", doc)
+
+    def human():
+        fb = doc["feedback"]
+        print(f"wiring task, {doc['subjects']} subjects x {doc['repetitions']} replays "
+              f"({doc['wall_s']:.0f} s): results in {out}")
+        print(f"  programming success {doc['programming_success_rate']:.0%}, replay success "
+              f"{doc['replay_success_rate']:.0%}, displaced T4 (5 mm) {doc['displaced_success_rate']:.0%}")
+        ab = doc["ablation_low_compliance_displaced"]
+        if ab["replays"]:
+            print(f"  ablation, low compliance throughout with T4 displaced: success {ab['success_rate']:.0%} "
+                  f"({ab['safety_stops']} safety stops)")
+        print(f"  feedback study: failures {fb['with']['failure_rate']:.1%} with vs "
+              f"{fb['without']['failure_rate']:.1%} without feedback ({fb['failure_reduction_pct']:.0f} % fewer)")
+        for k in ("T_P1", "T_P2", "T_G", "T_C", "cumulative_cc_pct"):
+            print(f"    {k:<18} with {fb['with'][k]:7.2f}   without {fb['without'][k]:7.2f}")
+
+    _emit(args, doc, human)
+    return 0
+
+
+def cmd_report(args) -> int:
+    from semgpbd.runtime.report import build_report
+
+    _config(args)
+    out = Path(args.out)
+    doc = build_report([Path(p) for p in args.sessions], out, progress=_progress(args))
+    doc = {**doc, "figures": {k: str(v) for k, v in doc.get("figures", {}).items()}}
+
+    def human():
+        print(f"{len(doc['figures'])} figure(s) in {out}")
+        for k, v in doc["figures"].items():
+            print(f"  {k:<24} {v}")
+        for w in doc.get("warnings", []):
+            print(f"  warning: {w}")
+
+    _emit(args, doc, human)
+    return 0
+
+
 def cmd_bench(args) -> int:
     from benchmarks.suite import run_all
 
@@ -488,11 +549,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-feedback", action="store_true", help="do not drive the vibration motor")
     s.set_defaults(func=cmd_monitor)
 
-    s = sub.add_parser("demo", parents=[common], help="run a demo (default: cc-sim)")
-    s.add_argument("name", nargs="?", choices=["cc-sim"], default=None,
-                   help="cc-sim: seed 000 Fig. 2 through the whole pipeline")
+    s = sub.add_parser("demo", parents=[common], help="run a demo (default: wiring)")
+    s.add_argument("name", nargs="?", choices=["wiring", "cc-sim"], default=None,
+                   help="wiring: seed 000's experiment end to end (default); "
+                        "cc-sim: seed 000 Fig. 2 through the whole pipeline")
     s.add_argument("--out", help="output directory (default semgpbd-out/<demo>)")
     s.add_argument("--seed", type=int, default=None, help="seed (default: session.seed from config)")
+    s.add_argument("--subjects", type=int, default=None, help="virtual subjects (wiring: 10)")
+    s.add_argument("--repetitions", type=int, default=5, help="wiring: replays per subject (2 displaced)")
+    s.add_argument("--no-feedback", action="store_true", help="wiring: teach without vibrotactile feedback")
+    s.add_argument("--workers", type=int, default=None, help="wiring: worker processes (default: cores)")
+    s.add_argument("--study-repetitions", type=int, default=10,
+                   help="wiring: feedback-study repetitions per condition (seed 000 §IV-C: 10)")
     s.set_defaults(func=cmd_demo)
 
     s = sub.add_parser("teach", parents=[common], help="demonstrate the task and save the program")
@@ -511,6 +579,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--compliance", choices=["program", "low", "high"], default="program",
                    help="replay with the programmed compliance, or low/high throughout (ablation)")
     s.set_defaults(func=cmd_replay)
+
+    s = sub.add_parser("report", parents=[common], help="rebuild the figures from session journals")
+    s.add_argument("sessions", nargs="+", help="journal files or directories holding them")
+    s.add_argument("--out", default="semgpbd-out/report", help="directory for the PNG figures")
+    s.set_defaults(func=cmd_report)
 
     s = sub.add_parser("bench", parents=[common], help="measure performance against baselines")
     s.add_argument("--quick", action="store_true", help="fewer repetitions")

@@ -27,8 +27,10 @@ def semgpbd_register_backends(registry) -> None:
 @hookimpl
 def semgpbd_make_operator(task, devices, seed, feedback, options):
     """A virtual operator for ``task`` on simulated devices (None on real hardware)."""
-    if task != "wiring":
-        return None
-    from semgpbd_sim.operator import make_wiring_operator
+    from semgpbd_sim.operator import make_programming_operator, make_wiring_operator
 
-    return make_wiring_operator(devices, seed, feedback, options)
+    if task == "wiring":
+        return make_wiring_operator(devices, seed, feedback, options)
+    if task == "programming":
+        return make_programming_operator(devices, seed, feedback, options)
+    return None

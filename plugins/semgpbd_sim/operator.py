@@ -14,7 +14,7 @@ Seeded: the same seed gives the same operator.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -22,7 +22,8 @@ import numpy as np
 from semgpbd.control.impedance import orientation_error
 from semgpbd.runtime.teach import MODE_BUTTON, OperatorAction
 
-__all__ = ["OperatorTraits", "WiringOperator", "make_wiring_operator"]
+__all__ = ["OperatorTraits", "WiringOperator", "CoContractionProgrammer", "ProgrammingOperator",
+           "make_wiring_operator", "make_programming_operator"]
 
 DOWN = np.array([0.0, 1.0, 0.0, 0.0])
 
@@ -67,8 +68,7 @@ class WiringOperator:
         self.mode = "kinesthetic"
         self._step_t0: float | None = None
         self._w: np.ndarray | None = None
-        self._prog: dict[str, Any] = {}
-        self._felt = 0
+        self._programmer = CoContractionProgrammer(emg, vibro, self.rng, traits, feedback)
         self._phase = ""
         self.log: list[tuple[float, str]] = []
 
@@ -141,8 +141,6 @@ class WiringOperator:
     def _begin(self, step: _Step, t: float, x: np.ndarray) -> None:
         if self._w is None:
             self._w = x.copy()
-        if step.kind == "program":
-            self._prog = {"phase": "settle", "until": t + self.traits.settle_s, "start": t}
         if step.kind != "button" and self.mode == "teleoperated":
             self.teleop.set_twist((0, 0, 0))  # release the button
 
@@ -193,7 +191,35 @@ class WiringOperator:
         tau = np.clip(15.0 * rot, -3.0, 3.0)
         self.arm.apply_hand_force(f, tau)
 
-    # -- co-contraction programming (seed 000 §II-D) ---------------------------------------------
+    # -- co-contraction programming: delegated ---------------------------------------------------
+    def _program(self, step: _Step, t: float) -> bool:
+        if self._programmer.action != step.action or self._programmer.started_at != self._step_t0:
+            self._programmer.begin(step.action, self._step_t0)
+        return self._programmer.update(t)
+
+
+class CoContractionProgrammer:
+    """A person programming one action by co-contraction (seed 000 §II-D, Fig. 3).
+
+    ``begin(action, t)`` then ``update(t)`` every tick until it returns True. With feedback
+    each phase ends a reaction time after the pattern that confirms it (FB#1: request, FB#2:
+    mode, FB#4: compliance, FB#3: gripper); without, after a guessed duration.
+    """
+
+    def __init__(self, emg, vibro, rng: np.random.Generator, traits: OperatorTraits, feedback: bool) -> None:
+        self.emg, self.vibro, self.rng, self.traits = emg, vibro, rng, traits
+        self.feedback = feedback and hasattr(vibro, "log")
+        self.action = ""
+        self.started_at: float | None = None
+        self._pr: dict[str, Any] = {}
+        self._felt = len(vibro.log) if self.feedback else 0
+
+    def begin(self, action: str, t: float) -> None:
+        if action not in ("gripper", "compliance"):
+            raise ValueError(f"action must be 'gripper' or 'compliance', got {action!r}")
+        self.action, self.started_at = action, t
+        self._pr = {"phase": "settle", "start": t, "hold": self.traits.settle_s, "wait_for": None}
+
     def _felt_patterns(self) -> list[str]:
         if not self.feedback:
             return []
@@ -208,18 +234,13 @@ class WiringOperator:
 
     def _guess(self) -> float:
         tr = self.traits
-        return max(0.6, tr.guess_hold_s + self.rng.normal(0, tr.guess_jitter_s))
+        return max(0.3, tr.guess_hold_s + self.rng.normal(0, tr.guess_jitter_s))
 
     def _cc(self, level: float) -> None:
         self.emg.set_drive(self.traits.closure, level)
 
-    def _program(self, step: _Step, t: float) -> bool:
-        """Advance the stiffening sequence of seed 000 Fig. 3; True when done.
-
-        With feedback each phase ends a reaction time after the pattern that confirms it
-        (FB#1: request, FB#2: mode, FB#4: compliance); without, after a guessed duration.
-        """
-        pr, tr = self._prog, self.traits
+    def update(self, t: float) -> bool:
+        pr, tr = self._pr, self.traits
         for f in self._felt_patterns():
             if f == pr.get("wait_for") and "react_at" not in pr:
                 pr["react_at"] = t + self._react()
@@ -236,24 +257,73 @@ class WiringOperator:
 
         phase = pr["phase"]
         if phase == "settle":
-            if t >= pr["until"]:
+            if phase_over():
                 go("request", tr.stiff_cc, "FB1", self._guess())
         elif phase == "request":          # stiff until FB#1 (Programming Request)
             if phase_over():
                 go("release", tr.relaxed_cc, "FB2", self._guess())
         elif phase == "release":          # relaxed until FB#2 (Programming Mode)
             if phase_over():
-                if step.action == "gripper":
+                if self.action == "gripper":
                     go("act", tr.stiff_cc, None, tr.short_s)     # a short excursion
                 else:
                     go("act", tr.stiff_cc, "FB4", self._guess())  # hold until FB#4
         elif phase == "act":
             if phase_over():
-                confirm = "FB3" if step.action == "gripper" else None
-                go("confirm", tr.relaxed_cc, confirm, 0.5)
+                go("confirm", tr.relaxed_cc, "FB3" if self.action == "gripper" else None, 0.5)
         elif phase == "confirm":
-            return phase_over()
+            if phase_over():
+                return True
+            # without FB#3 a person waits a while, then carries on
+            if self.feedback and pr.get("wait_for") and t >= pr["start"] + 2.0:
+                return True
         return False
+
+
+class ProgrammingOperator:
+    """Performs a list of programming instructions with no robot (seed 000 §IV-C)."""
+
+    def __init__(self, *, emg, vibro, instructions, seed: int = 0, feedback: bool = True,
+                 traits: OperatorTraits = OperatorTraits(), pause_s: float = 1.0) -> None:
+        self.programmer = CoContractionProgrammer(emg, vibro, np.random.default_rng(seed), traits, feedback)
+        self.instructions = list(instructions)
+        self.pause_s = pause_s
+        self.i = 0
+        self._state = "idle"          # idle → busy (programming) → pause → idle ...
+        self._until = 0.0
+        emg.set_drive(traits.closure, traits.relaxed_cc)
+
+    def act(self, t: float) -> OperatorAction:
+        if self.i >= len(self.instructions):
+            return OperatorAction(done=True)
+        if self._state == "idle":
+            self.programmer.begin(self.instructions[self.i], t)
+            self._state = "busy"
+            return OperatorAction(phase=f"{self.i + 1}: {self.instructions[self.i]}")
+        if self._state == "busy":
+            if self.programmer.update(t):
+                self.i += 1
+                self._state, self._until = "pause", t + self.pause_s
+        elif t >= self._until:
+            self._state = "idle"
+        return OperatorAction()
+
+
+def _traits(options: dict) -> OperatorTraits:
+    t = options.get("traits", OperatorTraits())
+    return OperatorTraits(**t) if isinstance(t, dict) else t
+
+
+def make_programming_operator(devices: dict, seed: int, feedback: bool, options: dict):
+    """An EMG-only operator that performs ``options["instructions"]`` (needs a simulated armband)."""
+    from semgpbd_sim.emg_source import SimEmgSource
+
+    emg = devices.get("emg")
+    if not isinstance(emg, SimEmgSource):
+        return None
+    return ProgrammingOperator(emg=emg, vibro=devices.get("vibrotactile"),
+                               instructions=options.get("instructions", ("gripper", "compliance", "gripper")),
+                               seed=seed, feedback=feedback, traits=_traits(options))
 
 
 def make_wiring_operator(devices: dict, seed: int, feedback: bool, options: dict):
@@ -268,6 +338,6 @@ def make_wiring_operator(devices: dict, seed: int, feedback: bool, options: dict
     scene = arm.world.scene
     if scene is None:
         return None
-    traits = options.get("traits", OperatorTraits())
+    traits = _traits(options)
     return WiringOperator(arm=arm, emg=emg, teleop=teleop, vibro=devices.get("vibrotactile"),
                           scene=scene, seed=seed, feedback=feedback, traits=traits)

@@ -10,7 +10,9 @@ For each programming action:
 - **failures** — intended actions not achieved (or, without a list of intentions, request and
   mode time-outs);
 - **cumulative CC** — ∫ γ dt over the samples with γ ≥ τ inside those windows (the seed
-  normalises it to the no-feedback condition = 100 %).
+  normalises it to the no-feedback condition = 100 %);
+- **effort** — the same integral over the whole trace. Comparing conditions we use this one:
+  a failed attempt opens no window, so the windowed sum would count failing as saving effort.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ class ProgrammingMetrics:
     failures: int = 0
     attempts: int = 0
     cumulative_cc: float = 0.0  # s (∫ γ dt over the windows, γ ≥ τ)
+    effort_cc: float = 0.0      # s (∫ γ dt over the whole trace, γ ≥ τ)
     actions: list[str] = field(default_factory=list)
 
     def mean(self, name: str) -> float:
@@ -48,6 +51,7 @@ class ProgrammingMetrics:
         return {"T_P1": self.mean("T_P1"), "T_P2": self.mean("T_P2"), "T_G": self.mean("T_G"),
                 "T_C": self.mean("T_C"), "failures": self.failures, "attempts": self.attempts,
                 "failure_rate": self.failure_rate, "cumulative_cc": self.cumulative_cc,
+                "effort_cc": self.effort_cc,
                 "actions": list(self.actions)}
 
 
@@ -121,4 +125,5 @@ def compute_metrics(events: Sequence[Event], t: np.ndarray, cc: np.ndarray, *, t
         failures = timeouts
         attempts = len(actions) + timeouts
     return ProgrammingMetrics(T_P1=out["T_P1"], T_P2=out["T_P2"], T_G=out["T_G"], T_C=out["T_C"],
-                              failures=failures, attempts=attempts, cumulative_cc=cum, actions=actions)
+                              failures=failures, attempts=attempts, cumulative_cc=cum,
+                              effort_cc=float(np.sum(cc * dt * above)), actions=actions)

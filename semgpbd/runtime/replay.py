@@ -88,7 +88,7 @@ def run_replay(program: Program, arm: RobotArm, gripper: Gripper | None, clock: 
                stiffness_for: StiffnessFn, speed: float = 1.0, offset=(0.0, 0.0, 0.0),
                limits: SafetyLimits = SafetyLimits(), gripper_settings: GripperSettings = GripperSettings(),
                progress: Callable[[float], None] | None = None,
-               on_tick: Callable[[float], None] | None = None) -> ReplayResult:
+               on_tick: Callable[[float], None] | None = None, journal=None) -> ReplayResult:
     """Replay ``program``; ``stiffness_for(compliance)`` gives (K[6], D[6]) for each sample's
     programmed compliance in [0, 1] (the replay row of seed 000 eq. 4)."""
     plan = ReplayPlan(program, speed=speed, offset=offset)
@@ -137,6 +137,10 @@ def run_replay(program: Program, arm: RobotArm, gripper: Gripper | None, clock: 
                                        float(np.linalg.norm(st.tcp.position - sp.position)))
         if on_tick is not None:
             on_tick(t)
+        if journal is not None:
+            journal.append_robot(t, st.tcp.position, st.tcp.orientation, st.wrench[:3], mode="replay",
+                                 compliance=sp.compliance, gripper_closed=sp.gripper_closed)
+            journal.maybe_commit()
         if force > limits.max_force_n:
             _hold(arm, stiffness_for)
             raise _stop(res, f"contact force {force:.1f} N exceeds the {limits.max_force_n:.1f} N limit "

@@ -39,6 +39,8 @@ def test_hand_computed_times(session):
     assert m.T_C == pytest.approx([0.5], abs=1e-6)
     # ∫ γ dt over those windows: 0.8 × (0.3 + 0.4 + 0.3 + 0.5)
     assert m.cumulative_cc == pytest.approx(0.8 * 1.5, abs=1e-3)
+    # effort: every stiffening of the trace, 0.8 × (1.3 + 0.4 + 1.3 + 1.5) s
+    assert m.effort_cc == pytest.approx(0.8 * 4.5, abs=1e-3)
     assert m.failures == 0 and m.failure_rate == 0.0
 
 
