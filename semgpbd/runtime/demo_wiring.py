@@ -158,8 +158,8 @@ def _replay(cfg: Config, program, out: Path, name: str, spec: SubjectSpec, displ
         scene.reset_monitor()
         journal = stack.enter_context(SessionJournal(out / f"{name}.journal", meta={
             "kind": "replay", "subject": spec.index, "displaced_mm": list(displaced_mm),
-            "compliance": compliance,
-            "locations": {k: list(map(float, v)) for k, v in scene.locations.items()}}))
+            "compliance": compliance, "program": "program.json",
+            "locations": {k: list(map(float, v)) for k, v in scene.nominal_locations.items()}}))
         grip = _grip(cfg)
         gripper.move(grip.open_width_m, grip.speed_m_s)
         approach(program, arm, clock, stiffness_for=lambda c: gains.gains_for("replay", c))

@@ -25,6 +25,7 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600; a program or figure is for others to read too
         os.replace(tmp, target)
     except BaseException:
         try:
