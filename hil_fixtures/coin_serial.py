@@ -35,19 +35,18 @@ from __future__ import annotations
 import argparse
 import os
 import random
-import select
 import shutil
 import tempfile
-import threading
 import tty
 from dataclasses import dataclass
 from typing import Callable
 
-from semgpbd.clock import Clock, MonotonicClock
+from semgpbd.clock import Clock
 from semgpbd.errors import ProtocolError
 from semgpbd_vibro import coin_protocol as cp
 
-from hil_fixtures.faults import Fault, FaultPlan
+from hil_fixtures.emulator_base import EmulatorBase
+from hil_fixtures.faults import FaultPlan
 from hil_fixtures.signals import stop_event_on_signals
 
 __all__ = ["MotorEvent", "ReceivedCommand", "CoinBraceletEmulator", "FAULTS", "main"]
@@ -85,8 +84,11 @@ class ReceivedCommand:
     reply: str
 
 
-class CoinBraceletEmulator:
+class CoinBraceletEmulator(EmulatorBase[MotorEvent]):
     """The bracelet on a pty pair, in a thread. Use as a context manager or start()/stop()."""
+
+    title = what = "coin emulator"
+    thread_name = "coin-emulator"
 
     def __init__(self, *, model: str = "coin-bracelet-emu", firmware: str = "1.0.0",
                  serial: str = "EMU-0001", clock: Clock | None = None, seed: int = 0,
@@ -94,10 +96,8 @@ class CoinBraceletEmulator:
         self.identity = cp.IdentifyInfo(cp.PROTOCOL_VERSION, cp.QUEUE_CAPACITY, cp.MAX_PULSES_PER_FRAME,
                                         model, firmware, serial)
         cp.encode_identify_data(self.identity)  # refuse strings the protocol cannot carry, now
-        self.clock = clock if clock is not None else MonotonicClock()
-        self.faults = FaultPlan(FAULTS, _MOTOR_COMMANDS)
+        super().__init__(clock=clock, faults=FaultPlan(FAULTS, _MOTOR_COMMANDS), on_event=on_event)
         self._rng = random.Random(seed)
-        self._on_event = on_event
         self._own_dir = link_path is None
         self._dir = tempfile.mkdtemp(prefix="semgpbd-coin-") if link_path is None else None
         self.url = link_path if link_path is not None else os.path.join(self._dir, "bracelet")
@@ -105,69 +105,25 @@ class CoinBraceletEmulator:
         self._slave: int | None = None
         self.pty_path: str | None = None
         self._decoder = cp.FrameDecoder()
-        self._lock = threading.Lock()
-        self._log: list[MotorEvent] = []
         self._received: list[ReceivedCommand] = []
         self._list_count = 0
         self._list_start: float | None = None
-        self._controls: list[tuple[str, threading.Event]] = []
-        self._wake_r, self._wake_w = os.pipe()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        #: exceptions the emulator thread did not expect (a HIL run must end with none)
-        self.errors: list[BaseException] = []
         #: frames the emulator could not decode (garbage from the host side)
         self.rx_errors = 0
         self.disconnects = 0
 
     # lifecycle -------------------------------------------------------------------------
-    def start(self) -> "CoinBraceletEmulator":
-        if self._thread is not None:
-            return self
+    def _open_transport(self) -> None:
         self._open_pty()
-        self._thread = threading.Thread(target=self._run, name="semgpbd-coin-emulator", daemon=True)
-        self._thread.start()
-        return self
 
-    def stop(self, timeout: float = 2.0) -> None:
-        """Stop the thread (joined within ``timeout`` s), close the pty, remove the link."""
-        self._stop.set()
-        self._poke()
-        if self._thread is not None:
-            self._thread.join(timeout)
-            if self._thread.is_alive():  # pragma: no cover - reported by the fixture
-                self.errors.append(RuntimeError("coin emulator thread did not stop"))
-                return
+    def _close_transport(self) -> None:
+        """On ``stop()``: close the pty, remove the link (and its temp dir)."""
         self._close_pty()
-        for fd in (self._wake_r, self._wake_w):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-        self._wake_r = self._wake_w = -1
         if self._own_dir and self._dir is not None:
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
 
-    @property
-    def running(self) -> bool:
-        return self._thread is not None and self._thread.is_alive()
-
-    @property
-    def threads(self) -> list[threading.Thread]:
-        return [self._thread] if self._thread is not None else []
-
-    def __enter__(self) -> "CoinBraceletEmulator":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
-
     # controls --------------------------------------------------------------------------
-    def inject(self, kind: str, *, count: int = 1, skip: int = 0, match: tuple[str, ...] = (), **params) -> Fault:
-        """Queue a fault for upcoming commands (see the module docstring)."""
-        return self.faults.inject(kind, count=count, skip=skip, match=match, **params)
-
     def disconnect(self, timeout: float = 1.0) -> None:
         """Unplug now: close the pty master (the motor stops); waits up to ``timeout`` s."""
         self._control("disconnect", timeout)
@@ -179,11 +135,6 @@ class CoinBraceletEmulator:
     @property
     def connected(self) -> bool:
         return self._master is not None
-
-    @property
-    def log(self) -> tuple[MotorEvent, ...]:
-        with self._lock:
-            return tuple(self._log)
 
     @property
     def received(self) -> tuple[ReceivedCommand, ...]:
@@ -220,22 +171,6 @@ class CoinBraceletEmulator:
         return 0.0
 
     # internals -------------------------------------------------------------------------
-    def _poke(self) -> None:
-        try:
-            os.write(self._wake_w, b"x")
-        except OSError:
-            pass
-
-    def _control(self, action: str, timeout: float) -> None:
-        if not self.running:
-            raise RuntimeError("the coin emulator is not running; call start() first")
-        done = threading.Event()
-        with self._lock:
-            self._controls.append((action, done))
-        self._poke()
-        if not done.wait(timeout):
-            raise TimeoutError(f"coin emulator did not {action} within {timeout} s")
-
     def _open_pty(self) -> None:
         master, slave = os.openpty()
         tty.setraw(slave)  # no echo or line editing before the backend configures the port
@@ -263,11 +198,7 @@ class CoinBraceletEmulator:
                 pass
 
     def _event(self, action: str, t: float | None = None, **kw) -> None:
-        ev = MotorEvent(self.clock.now() if t is None else t, action, **kw)
-        with self._lock:
-            self._log.append(ev)
-        if self._on_event is not None:
-            self._on_event(ev)
+        self._emit(MotorEvent(self.clock.now() if t is None else t, action, **kw))
 
     def _unplug(self) -> None:
         self._close_pty()
@@ -275,28 +206,17 @@ class CoinBraceletEmulator:
         self._list_count = 0
         self._event("disconnect")
 
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                self._step()
-            except BaseException as exc:  # recorded, the fixture fails the test
-                self.errors.append(exc)
-                self._stop.wait(0.05)
+    def _apply_control(self, action: str) -> None:
+        if action == "disconnect" and self._master is not None:
+            self.faults.note("disconnect")
+            self._unplug()
+        elif action == "reconnect" and self._master is None:
+            self._open_pty()
 
-    def _step(self) -> None:
-        with self._lock:
-            controls, self._controls = self._controls, []
-        for action, done in controls:
-            if action == "disconnect" and self._master is not None:
-                self.faults.note("disconnect")
-                self._unplug()
-            elif action == "reconnect" and self._master is None:
-                self._open_pty()
-            done.set()
-        fds = [self._wake_r] + ([self._master] if self._master is not None else [])
-        ready, _, _ = select.select(fds, [], [], 0.1)
-        if self._wake_r in ready:
-            os.read(self._wake_r, 1024)
+    def _watched(self) -> list:
+        return [self._master] if self._master is not None else []
+
+    def _serve(self, ready: list) -> None:
         if self._master is not None and self._master in ready:
             try:
                 data = os.read(self._master, 4096)

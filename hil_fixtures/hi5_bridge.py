@@ -31,18 +31,16 @@ each motor command (``!`` marks one faster than 1 Hz).
 from __future__ import annotations
 
 import argparse
-import os
-import select
 import socket
-import threading
 from dataclasses import dataclass
 from typing import Callable
 
-from semgpbd.clock import Clock, MonotonicClock
+from semgpbd.clock import Clock
 from semgpbd.errors import ProtocolError
 from semgpbd_vibro import hi5_protocol as hp
 
-from hil_fixtures.faults import Fault, FaultPlan
+from hil_fixtures.emulator_base import EmulatorBase
+from hil_fixtures.faults import FaultPlan
 from hil_fixtures.signals import stop_event_on_signals
 
 __all__ = ["Hi5Event", "Hi5BridgeEmulator", "FAULTS", "main"]
@@ -70,8 +68,12 @@ class Hi5Event:
     id: int | None = None
 
 
-class Hi5BridgeEmulator:
+class Hi5BridgeEmulator(EmulatorBase[Hi5Event]):
     """The bridge on ``tcp://127.0.0.1:PORT`` in a thread. Context manager or start()/stop()."""
+
+    title = "Hi5 bridge emulator"
+    what = "hi5 bridge emulator"
+    thread_name = "hi5-bridge-emulator"
 
     def __init__(self, *, port: int = 0, clock: Clock | None = None, hands: tuple[str, ...] = hp.HANDS,
                  max_rate_hz: float = 1.0, rate_tolerance_s: float = 0.05, strict: bool = False,
@@ -80,38 +82,26 @@ class Hi5BridgeEmulator:
                  on_event: Callable[[Hi5Event], None] | None = None) -> None:
         if not max_rate_hz > 0:
             raise ValueError(f"max_rate_hz must be > 0, got {max_rate_hz!r}")
-        self.clock = clock if clock is not None else MonotonicClock()
+        super().__init__(clock=clock, faults=FaultPlan(FAULTS, hp.MOTOR_COMMANDS), on_event=on_event)
         self.hands = tuple(hands)
         self.max_rate_hz = max_rate_hz
         self.rate_tolerance_s = rate_tolerance_s
         self.strict = strict
         self.protocol = protocol
         self.model, self.firmware, self.serial = model, firmware, serial
-        self.faults = FaultPlan(FAULTS, hp.MOTOR_COMMANDS)
-        self._on_event = on_event
         self._requested_port = port
         self._server: socket.socket | None = None
         self._conn: socket.socket | None = None
         self._decoder = hp.LineDecoder()
-        self._lock = threading.Lock()
-        self._log: list[Hi5Event] = []
         self._last_cmd_t: dict[str, float] = {}
-        self._controls: list[tuple[str, threading.Event]] = []
-        self._wake_r, self._wake_w = os.pipe()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self.port: int | None = None
-        #: exceptions the emulator thread did not expect (a HIL run must end with none)
-        self.errors: list[BaseException] = []
         #: connections accepted / lines that were not valid requests
         self.connections = 0
         self.bad_requests = 0
         self.hellos = 0
 
     # lifecycle -------------------------------------------------------------------------
-    def start(self) -> "Hi5BridgeEmulator":
-        if self._thread is not None:
-            return self
+    def _open_transport(self) -> None:
         srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
@@ -122,29 +112,13 @@ class Hi5BridgeEmulator:
             raise
         self._server = srv
         self.port = srv.getsockname()[1]
-        self._thread = threading.Thread(target=self._run, name="semgpbd-hi5-bridge-emulator", daemon=True)
-        self._thread.start()
-        return self
 
-    def stop(self, timeout: float = 2.0) -> None:
-        """Stop the thread (joined within ``timeout`` s) and close every socket."""
-        self._stop.set()
-        self._poke()
-        if self._thread is not None:
-            self._thread.join(timeout)
-            if self._thread.is_alive():  # pragma: no cover - reported by the fixture
-                self.errors.append(RuntimeError("hi5 bridge emulator thread did not stop"))
-                return
+    def _close_transport(self) -> None:
+        """On ``stop()``: close every socket."""
         self._close_conn(release=False)
         if self._server is not None:
             self._server.close()
             self._server = None
-        for fd in (self._wake_r, self._wake_w):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-        self._wake_r = self._wake_w = -1
 
     @property
     def url(self) -> str:
@@ -153,43 +127,13 @@ class Hi5BridgeEmulator:
         return f"tcp://127.0.0.1:{self.port}"
 
     @property
-    def running(self) -> bool:
-        return self._thread is not None and self._thread.is_alive()
-
-    @property
-    def threads(self) -> list[threading.Thread]:
-        return [self._thread] if self._thread is not None else []
-
-    @property
     def client_connected(self) -> bool:
         return self._conn is not None
 
-    def __enter__(self) -> "Hi5BridgeEmulator":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
-
     # controls --------------------------------------------------------------------------
-    def inject(self, kind: str, *, count: int = 1, skip: int = 0, match: tuple[str, ...] = (), **params) -> Fault:
-        """Queue a fault for upcoming commands (see the module docstring)."""
-        return self.faults.inject(kind, count=count, skip=skip, match=match, **params)
-
     def drop_connection(self, timeout: float = 1.0) -> None:
         """Close the current client's connection now; waits up to ``timeout`` s."""
-        if not self.running:
-            raise RuntimeError("the Hi5 bridge emulator is not running; call start() first")
-        done = threading.Event()
-        with self._lock:
-            self._controls.append(("drop", done))
-        self._poke()
-        if not done.wait(timeout):
-            raise TimeoutError(f"hi5 bridge emulator did not drop the connection within {timeout} s")
-
-    @property
-    def log(self) -> tuple[Hi5Event, ...]:
-        with self._lock:
-            return tuple(self._log)
+        self._control("drop", timeout, "drop the connection")
 
     def motor_commands(self) -> list[Hi5Event]:
         """The logged vibrate/duty/stop commands (``release`` events left out)."""
@@ -199,23 +143,7 @@ class Hi5BridgeEmulator:
     def rate_violations(self) -> int:
         return sum(1 for e in self.log if e.too_fast)
 
-    def clear_log(self) -> None:
-        with self._lock:
-            self._log.clear()
-
     # internals -------------------------------------------------------------------------
-    def _poke(self) -> None:
-        try:
-            os.write(self._wake_w, b"x")
-        except OSError:
-            pass
-
-    def _event(self, ev: Hi5Event) -> None:
-        with self._lock:
-            self._log.append(ev)
-        if self._on_event is not None:
-            self._on_event(ev)
-
     def _close_conn(self, *, release: bool) -> None:
         conn, self._conn = self._conn, None
         if conn is None:
@@ -226,30 +154,19 @@ class Hi5BridgeEmulator:
             pass
         if release:
             for hand in sorted(self._last_cmd_t):
-                self._event(Hi5Event(self.clock.now(), hand, "release"))
+                self._emit(Hi5Event(self.clock.now(), hand, "release"))
         self._last_cmd_t.clear()
         self._decoder.reset()
 
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                self._step()
-            except BaseException as exc:  # recorded, the fixture fails the test
-                self.errors.append(exc)
-                self._stop.wait(0.05)
+    def _apply_control(self, action: str) -> None:
+        if action == "drop" and self._conn is not None:
+            self.faults.note("drop")
+            self._close_conn(release=True)
 
-    def _step(self) -> None:
-        with self._lock:
-            controls, self._controls = self._controls, []
-        for action, done in controls:
-            if action == "drop" and self._conn is not None:
-                self.faults.note("drop")
-                self._close_conn(release=True)
-            done.set()
-        fds = [self._wake_r, self._conn if self._conn is not None else self._server]
-        ready, _, _ = select.select(fds, [], [], 0.1)
-        if self._wake_r in ready:
-            os.read(self._wake_r, 1024)
+    def _watched(self) -> list:
+        return [self._conn if self._conn is not None else self._server]
+
+    def _serve(self, ready: list) -> None:
         if self._conn is None:
             if self._server in ready:
                 conn, _ = self._server.accept()
@@ -333,7 +250,7 @@ class Hi5BridgeEmulator:
             return hp.encode_error(req.id, "rate_limited", f"{req.cmd} came {interval:.3f} s after the "
                                    f"previous command; the motor takes one per {1 / self.max_rate_hz:g} s")
         self._last_cmd_t[req.hand] = t
-        self._event(Hi5Event(t, req.hand, req.cmd, ms=req.ms, duty=req.duty, period_ms=req.period_ms,
+        self._emit(Hi5Event(t, req.hand, req.cmd, ms=req.ms, duty=req.duty, period_ms=req.period_ms,
                              interval_s=interval, too_fast=too_fast, id=req.id))
         return hp.encode_reply(req.id)
 

@@ -105,7 +105,11 @@ def _check_stopped(emu: Any, what: str) -> list[str]:
     return problems
 
 
-def _factory(cls: type, what: str, totals: HilTally):
+def _emulators(request: pytest.FixtureRequest, cls: type, what: str):
+    """The body of a ``make_<emulator>`` fixture: yields a factory of started ``cls``
+    emulators, then stops them all, adds them to the run's tally and fails the test if one
+    did not stop cleanly (see :func:`_check_stopped`)."""
+    totals = tally(request.config)
     made: list[Any] = []
 
     def make(**options: Any):
@@ -113,17 +117,16 @@ def _factory(cls: type, what: str, totals: HilTally):
         made.append(emu)
         return emu
 
-    def teardown() -> list[str]:
-        problems: list[str] = []
-        for emu in made:
-            emu.stop()
-            totals.emulators += 1
-            totals.faults_injected += emu.faults.injected
-            totals.unhandled += len(emu.errors)
-            problems += _check_stopped(emu, what)
-        return problems
-
-    return make, teardown
+    yield make
+    problems: list[str] = []
+    for emu in made:
+        emu.stop()
+        totals.emulators += 1
+        totals.faults_injected += emu.faults.injected
+        totals.unhandled += len(emu.errors)
+        problems += _check_stopped(emu, what)
+    if problems:
+        pytest.fail("; ".join(problems), pytrace=False)
 
 
 @pytest.fixture
@@ -131,11 +134,7 @@ def make_coin_bracelet(request):
     """A factory of started coin-bracelet emulators (options as CoinBraceletEmulator's)."""
     from hil_fixtures.coin_serial import CoinBraceletEmulator
 
-    make, teardown = _factory(CoinBraceletEmulator, "coin bracelet emulator", tally(request.config))
-    yield make
-    problems = teardown()
-    if problems:
-        pytest.fail("; ".join(problems), pytrace=False)
+    yield from _emulators(request, CoinBraceletEmulator, "coin bracelet emulator")
 
 
 @pytest.fixture
@@ -149,11 +148,7 @@ def make_hi5_bridge(request):
     """A factory of started Hi5 bridge emulators (options as Hi5BridgeEmulator's)."""
     from hil_fixtures.hi5_bridge import Hi5BridgeEmulator
 
-    make, teardown = _factory(Hi5BridgeEmulator, "hi5 bridge emulator", tally(request.config))
-    yield make
-    problems = teardown()
-    if problems:
-        pytest.fail("; ".join(problems), pytrace=False)
+    yield from _emulators(request, Hi5BridgeEmulator, "hi5 bridge emulator")
 
 
 @pytest.fixture

@@ -95,6 +95,7 @@ from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 from semgpbd.errors import ProtocolError
+from semgpbd_vibro.stream_decoder import StreamDecoder
 
 __all__ = [
     "SYNC", "PROTOCOL_VERSION", "MAX_PULSES_PER_FRAME", "QUEUE_CAPACITY", "MAX_REPLY_PAYLOAD",
@@ -501,7 +502,7 @@ def pattern_to_pulses(pulses: Iterable[tuple[float, float, float]]) -> list[Wire
 
 
 # -- streaming ------------------------------------------------------------------------------
-class FrameDecoder:
+class FrameDecoder(StreamDecoder):
     """Reassemble frames from a byte stream, resynchronising after garbage.
 
     ``feed(data)`` appends bytes; ``next_frame()`` returns the next checked :class:`Frame`,
@@ -515,21 +516,8 @@ class FrameDecoder:
     def __init__(self, max_payload: int = 255) -> None:
         if not 0 <= max_payload <= 255:
             raise ValueError(f"max_payload must be in [0, 255], got {max_payload!r}")
+        super().__init__()
         self.max_payload = max_payload
-        self._buf = bytearray()
-        self._in_error = False
-        #: bytes thrown away (garbage and bad frames) since creation
-        self.discarded = 0
-        #: ProtocolErrors raised since creation
-        self.errors = 0
-
-    @property
-    def buffered(self) -> int:
-        """Bytes held, waiting for the rest of a frame."""
-        return len(self._buf)
-
-    def feed(self, data: bytes) -> None:
-        self._buf += data
 
     def wanted(self) -> int:
         """The fewest further bytes that could complete the frame being received (call after
@@ -543,11 +531,6 @@ class FrameDecoder:
             return 5 - len(buf)
         return max(1, 5 + buf[3] - len(buf))
 
-    def reset(self) -> None:
-        """Forget buffered bytes (after a reconnect)."""
-        self._buf.clear()
-        self._in_error = False
-
     def discard_partial(self) -> int:
         """Drop a frame start that never completed (call after a timeout); returns bytes dropped.
 
@@ -557,12 +540,12 @@ class FrameDecoder:
             return 0
         del self._buf[0]
         self.discarded += 1
-        self._in_error = True
+        self._skipping = True
         return 1
 
     def _fail(self, message: str) -> ProtocolError:
         self.errors += 1
-        self._in_error = True
+        self._skipping = True
         return ProtocolError(message)
 
     def next_frame(self) -> Frame | None:
@@ -575,7 +558,7 @@ class FrameDecoder:
                 junk = bytes(buf[:min(skipped, 16)])
                 del buf[:skipped]
                 self.discarded += skipped
-                if not self._in_error:
+                if not self._skipping:
                     raise self._fail(f"{skipped} byte(s) of garbage before a coin frame (0xA5 sync): "
                                      f"{junk.hex(' ')}{' ...' if skipped > 16 else ''}")
             if len(buf) < 4:
@@ -584,7 +567,7 @@ class FrameDecoder:
             if n > self.max_payload:
                 del buf[0]
                 self.discarded += 1
-                if self._in_error:
+                if self._skipping:
                     continue
                 raise self._fail(f"coin frame LEN {n} exceeds the {self.max_payload} bytes this side "
                                  "accepts; dropped the sync byte and resynchronising")
@@ -595,10 +578,10 @@ class FrameDecoder:
             if want != crc:
                 del buf[0]
                 self.discarded += 1
-                if self._in_error:
+                if self._skipping:
                     continue
                 raise self._fail(f"coin frame CRC mismatch (got 0x{crc:02X}, computed 0x{want:02X}, "
                                  f"TYPE 0x{body[1]:02X}, LEN {n}); dropped it and resynchronising")
             del buf[:5 + n]
-            self._in_error = False
+            self._skipping = False
             return Frame(seq=body[0], type=body[1], payload=body[3:])

@@ -11,12 +11,13 @@ import time
 from typing import Any, Callable
 
 from semgpbd.clock import Clock
-from semgpbd.drivers.device import DeviceInfo, Health, check_finite
+from semgpbd.drivers.device import DeviceInfo
 from semgpbd.drivers.transports import SerialTransport, parse_address
 from semgpbd.drivers.vibrotactile import Pattern, Vibrotactile
 from semgpbd.errors import (DeviceError, DeviceFaultError, DeviceTimeoutError, NotConnectedError,
                             ProtocolError)
 from semgpbd_vibro import coin_protocol as cp
+from semgpbd_vibro.link_health import LinkHealth, check_timeout
 
 __all__ = ["CoinSerialVibrotactile"]
 
@@ -45,7 +46,7 @@ def _serial_target(url: str, baudrate: int) -> tuple[str, int]:
     return (addr.path or addr.raw.split("://", 1)[1].split("?", 1)[0]), baud
 
 
-class CoinSerialVibrotactile(Vibrotactile):
+class CoinSerialVibrotactile(LinkHealth, Vibrotactile):
     """The custom coin-motor bracelet (seeds 000/001) on a serial port.
 
     Parameters
@@ -94,10 +95,9 @@ class CoinSerialVibrotactile(Vibrotactile):
             raise ValueError(f"url must be a serial port path or URL like /dev/ttyUSB0, got {url!r}")
         if isinstance(baudrate, bool) or not isinstance(baudrate, int) or baudrate <= 0:
             raise ValueError(f"baudrate must be a positive integer (bits/s), like 115200; got {baudrate!r}")
-        self.timeout = check_finite("timeout (s)", timeout, 0.0)
-        if self.timeout <= 0.0:
-            raise ValueError(f"timeout (s) must be > 0, got {timeout!r}")
+        self.timeout = check_timeout(timeout)
         self.url = url
+        self._link_label = f"coin bracelet at {url}"
         self._port, self.baudrate = _serial_target(url, baudrate)
         super().__init__(clock=clock)
         self._transport: SerialTransport | None = None
@@ -161,18 +161,6 @@ class CoinSerialVibrotactile(Vibrotactile):
         return DeviceInfo(kind=self.kind, backend=self.backend, model=ident.model or None,
                           firmware=ident.firmware or None, serial=ident.serial or None, extra=extra)
 
-    @property
-    def health(self) -> Health:
-        """As :meth:`Device.health`; ``connected`` is False once the link has dropped."""
-        h = super().health
-        if self._link_error is None:
-            return h
-        return Health(connected=False, last_sample_age_s=h.last_sample_age_s, samples=h.samples,
-                      dropped=h.dropped, sequence_gaps=h.sequence_gaps, errors=h.errors, extra=h.extra)
-
-    def _health_extra(self) -> dict[str, Any]:
-        return {**self._counts, "link_error": self._link_error, "last_error": self._last_error}
-
     # commands --------------------------------------------------------------------------
     def _set_intensity(self, intensity: float, timeout: float) -> None:
         level = cp.level_from_intensity(intensity)
@@ -201,17 +189,10 @@ class CoinSerialVibrotactile(Vibrotactile):
 
     # transaction -----------------------------------------------------------------------
     def _timeout_arg(self, timeout: float | None) -> float:
-        if timeout is None:
-            return self.timeout
-        t = check_finite("timeout (s)", timeout, 0.0)
-        if t <= 0.0:
-            raise ValueError(f"timeout (s) must be > 0, got {timeout!r}")
-        return t
+        return self.timeout if timeout is None else check_timeout(timeout)
 
-    def _count_error(self, counter: str, message: str) -> None:
-        self._counts[counter] += 1
-        self._errors += 1
-        self._last_error = message
+    def _timed_out(self) -> None:
+        self._decoder.discard_partial()  # a frame cut short: rescan what follows its SYNC
 
     def _command(self, cmd: int, encode: Callable[[int], bytes], timeout: float) -> cp.Ack:
         """Send the frame ``encode(seq)`` (command ``cmd``) and wait up to ``timeout`` s for its
@@ -221,9 +202,7 @@ class CoinSerialVibrotactile(Vibrotactile):
 
     def _exchange(self, cmd: int, encode: Callable[[int], bytes], timeout: float) -> cp.Ack:
         name = cp.COMMAND_NAMES[cmd]
-        if self._link_error is not None:
-            raise NotConnectedError(f"coin bracelet at {self.url}: the link dropped earlier "
-                                    f"({self._link_error}); close() and open() to reconnect")
+        self._check_link()
         transport = self._transport
         if transport is None:  # pragma: no cover - guarded by _require_open
             raise NotConnectedError(f"coin bracelet at {self.url} is not open")
@@ -232,7 +211,7 @@ class CoinSerialVibrotactile(Vibrotactile):
         frame = encode(seq)
         self._counts["commands"] += 1
         deadline = time.monotonic() + timeout
-        try:
+        with self._link_errors(name, f"seq {seq}"):
             try:
                 transport.write(frame, timeout)
                 reply = self._await_reply(transport, seq, cmd, name, deadline, timeout)
@@ -240,23 +219,8 @@ class CoinSerialVibrotactile(Vibrotactile):
                 raise  # DeviceTimeoutError is an OSError too (via TimeoutError): keep it as it is
             except _PORT_FAILURES as exc:
                 raise NotConnectedError(f"serial port {self._port} failed: {type(exc).__name__}: {exc}") from exc
-        except NotConnectedError as exc:
-            self._link_error = str(exc)
-            self._count_error("disconnects", str(exc))
-            raise NotConnectedError(f"coin bracelet at {self.url} disconnected during {name}: {exc}; "
-                                    "close() and open() to reconnect") from exc
-        except DeviceTimeoutError as exc:
-            self._decoder.discard_partial()
-            self._count_error("timeouts", str(exc))
-            raise
-        except ProtocolError as exc:
-            self._count_error("protocol_errors", str(exc))
-            raise ProtocolError(f"coin bracelet at {self.url}: bad reply to {name} (seq {seq}): {exc}; "
-                                "the command may or may not have been executed") from exc
         if isinstance(reply, cp.Nack):
-            self._counts["nacks"] += 1
-            self._errors += 1
-            self._last_error = f"{name}: NACK 0x{reply.error:02X} {reply.error_name}"
+            self._count_error("nacks", f"{name}: NACK 0x{reply.error:02X} {reply.error_name}")
             raise DeviceFaultError(f"coin bracelet at {self.url} refused {name}: error 0x{reply.error:02X} "
                                    f"{reply.error_name}", code=reply.error, name=reply.error_name)
         self._counts["acks"] += 1

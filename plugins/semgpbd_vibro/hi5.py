@@ -15,12 +15,13 @@ from typing import Any
 
 import semgpbd
 from semgpbd.clock import Clock
-from semgpbd.drivers.device import DeviceInfo, Health, check_finite
+from semgpbd.drivers.device import DeviceInfo, check_finite
 from semgpbd.drivers.transports import TcpTransport, parse_address
 from semgpbd.drivers.vibrotactile import Pattern, Vibrotactile
 from semgpbd.errors import (DeviceError, DeviceFaultError, DeviceTimeoutError, NotConnectedError,
                             ProtocolError)
 from semgpbd_vibro import hi5_protocol as hp
+from semgpbd_vibro.link_health import LinkHealth, check_timeout
 
 __all__ = ["Hi5Vibrotactile"]
 
@@ -44,7 +45,7 @@ class _Queued:
     timeout: float = 1.0  # wait (s) for the bridge's reply
 
 
-class Hi5Vibrotactile(Vibrotactile):
+class Hi5Vibrotactile(LinkHealth, Vibrotactile):
     """The Hi5 glove's wrist motor (seed 002 §2.4), via the bridge of :mod:`~semgpbd_vibro.hi5_protocol`.
 
     Parameters
@@ -94,6 +95,7 @@ class Hi5Vibrotactile(Vibrotactile):
     """
 
     backend = "hi5"
+    _unsure_outcome = "the command may or may not have been carried out"
     #: motor commands per second the glove takes (seed 002 §2.4)
     MAX_UPDATE_RATE_HZ = 1.0
 
@@ -105,16 +107,16 @@ class Hi5Vibrotactile(Vibrotactile):
                              f"(like tcp://192.168.1.30:7020), got {url!r}")
         if hand not in hp.HANDS:
             raise ValueError(f"hand must be one of {hp.HANDS}, got {hand!r}")
-        t = check_finite("timeout (s)", timeout, 0.0)
-        if t <= 0.0:
-            raise ValueError(f"timeout (s) must be > 0, got {timeout!r}")
+        t = check_timeout(timeout)
         super().__init__(clock=clock)
         self.url, self.hand, self.timeout = url, hand, t
+        self._link_label = f"Hi5 bridge at {url}"
         self._host, self._port = addr.host, int(addr.port)
         self._transport: TcpTransport | None = None
         self._decoder = hp.LineDecoder()
         self._io = threading.Lock()            # one request/reply exchange at a time
         self._cv = threading.Condition()       # schedule, counters and sender state
+        self._stats_lock = self._cv
         self._queue: list[_Queued] = []
         self._inflight = False
         self._last_sent: float | None = None   # clock time of the last motor command sent
@@ -194,23 +196,11 @@ class Hi5Vibrotactile(Vibrotactile):
         return DeviceInfo(kind=self.kind, backend=self.backend, model=text("model"),
                           firmware=text("firmware"), serial=text("serial"), extra=extra)
 
-    @property
-    def health(self) -> Health:
-        """As :meth:`Device.health`; ``connected`` is False once the link has dropped.
-
-        ``extra``: ``merged``, ``dropped``, ``preempted``, ``deferred``, ``pending`` (commands
-        waiting for their slot), ``sent``/``acked``, error counters and ``last_error``.
-        """
-        h = super().health
-        if self._link_error is None:
-            return h
-        return Health(connected=False, last_sample_age_s=h.last_sample_age_s, samples=h.samples,
-                      dropped=h.dropped, sequence_gaps=h.sequence_gaps, errors=h.errors, extra=h.extra)
-
-    def _health_extra(self) -> dict[str, Any]:
-        with self._cv:
-            return {**self._counts, "pending": len(self._queue) + int(self._inflight),
-                    "link_error": self._link_error, "last_error": self._last_error}
+    def _more_health_extra(self) -> dict[str, Any]:
+        """``pending`` (commands waiting for their slot) for ``health.extra``, which also holds
+        the counters ``merged``, ``dropped``, ``preempted``, ``deferred``, ``sent``/``acked``,
+        the error counters, ``link_error`` and ``last_error`` (see :class:`LinkHealth`)."""
+        return {"pending": len(self._queue) + int(self._inflight)}
 
     def flush(self, timeout: float = 2.0) -> None:
         """Wait up to ``timeout`` s (real time) until every scheduled command has been sent
@@ -261,9 +251,7 @@ class Hi5Vibrotactile(Vibrotactile):
             exc, self._pending_error = self._pending_error, None
             label = self._pending_label
         if exc is None:
-            if self._link_error is not None:
-                raise NotConnectedError(f"Hi5 bridge at {self.url}: the link dropped earlier "
-                                        f"({self._link_error}); close() and open() to reconnect")
+            self._check_link()
             return
         if not isinstance(exc, DeviceError):
             raise exc  # a bug on the sender thread: surface it unchanged
@@ -355,18 +343,10 @@ class Hi5Vibrotactile(Vibrotactile):
             self._counts["acked"] += 1
             self._note_samples(1)
 
-    def _count_error(self, counter: str, message: str) -> None:
-        with self._cv:
-            self._counts[counter] += 1
-            self._errors += 1
-            self._last_error = message
-
     def _exchange(self, cmd: str, fields: dict[str, Any], timeout: float) -> hp.Reply:
         """Send one request and wait up to ``timeout`` s for the reply with its id."""
         with self._io:
-            if self._link_error is not None:
-                raise NotConnectedError(f"Hi5 bridge at {self.url}: the link dropped earlier "
-                                        f"({self._link_error}); close() and open() to reconnect")
+            self._check_link()
             transport = self._transport
             if transport is None:
                 raise NotConnectedError(f"Hi5 bridge at {self.url} is not open")
@@ -374,22 +354,9 @@ class Hi5Vibrotactile(Vibrotactile):
             req_id = self._next_id
             line = hp.encode_request(req_id, cmd, **fields)
             deadline = time.monotonic() + timeout
-            try:
+            with self._link_errors(cmd, f"id {req_id}"):
                 transport.write(line, timeout)
                 reply = self._await_reply(transport, req_id, cmd, deadline, timeout)
-            except NotConnectedError as exc:
-                with self._cv:
-                    self._link_error = str(exc)
-                self._count_error("disconnects", str(exc))
-                raise NotConnectedError(f"Hi5 bridge at {self.url} disconnected during {cmd}: {exc}; "
-                                        "close() and open() to reconnect") from exc
-            except DeviceTimeoutError as exc:
-                self._count_error("timeouts", str(exc))
-                raise
-            except ProtocolError as exc:
-                self._count_error("protocol_errors", str(exc))
-                raise ProtocolError(f"Hi5 bridge at {self.url}: bad reply to {cmd} (id {req_id}): {exc}; "
-                                    "the command may or may not have been carried out") from exc
         if not reply.ok:
             name = reply.error or "error"
             self._count_error("faults", f"{cmd}: {name}")

@@ -90,6 +90,7 @@ from dataclasses import dataclass, field
 from typing import Any, Iterable
 
 from semgpbd.errors import ProtocolError
+from semgpbd_vibro.stream_decoder import StreamDecoder
 
 __all__ = [
     "PROTOCOL_VERSION", "DEFAULT_PORT", "MAX_LINE_BYTES", "MAX_VIBRATE_MS", "HANDS",
@@ -323,7 +324,7 @@ def decode_reply(line: bytes) -> Reply:
 
 
 # -- streaming ------------------------------------------------------------------------------
-class LineDecoder:
+class LineDecoder(StreamDecoder):
     """Split a byte stream into lines of at most ``max_line`` bytes (LF included).
 
     ``next_line()`` returns the next line without its CR/LF, None while incomplete, or
@@ -334,23 +335,8 @@ class LineDecoder:
     def __init__(self, max_line: int = MAX_LINE_BYTES) -> None:
         if max_line < 2:
             raise ValueError(f"max_line must be >= 2 bytes, got {max_line!r}")
+        super().__init__()
         self.max_line = max_line
-        self._buf = bytearray()
-        self._skipping = False
-        #: bytes thrown away (over-long lines)
-        self.discarded = 0
-        self.errors = 0
-
-    @property
-    def buffered(self) -> int:
-        return len(self._buf)
-
-    def feed(self, data: bytes) -> None:
-        self._buf += data
-
-    def reset(self) -> None:
-        self._buf.clear()
-        self._skipping = False
 
     def next_line(self) -> bytes | None:
         buf = self._buf

@@ -14,11 +14,11 @@ from typing import Callable
 import numpy as np
 import pytest
 
-import semgpbd
 from semgpbd.drivers.emg import EmgChunk, EmgSource
 from semgpbd.errors import NotConnectedError
 
-HARDWARE_ONLY = object()
+from ._registered import HARDWARE_ONLY  # noqa: F401  (a FACTORIES value: the backend needs real hardware)
+from ._registered import Built, check_context_manager, check_open_close, factory_for, registered
 
 
 def _sim() -> EmgSource:
@@ -32,7 +32,7 @@ FACTORIES: dict[str, Callable[[], EmgSource] | object] = {
     "emg/sim": _sim,
 }
 
-BACKENDS = [spec.full_name for spec in semgpbd.get_registry().specs("emg")]
+BACKENDS = registered("emg")
 
 
 def test_there_is_at_least_one_emg_backend():
@@ -42,24 +42,10 @@ def test_there_is_at_least_one_emg_backend():
 @pytest.fixture(params=BACKENDS)
 def make(request) -> Callable[[], EmgSource]:
     name = request.param
-    if name not in FACTORIES:
-        pytest.fail(f"{name} is registered but has no entry in FACTORIES of {__file__}; add a "
-                    "hardware-free factory (simulator or hil_fixtures emulator) or HARDWARE_ONLY")
-    factory = FACTORIES[name]
-    if factory is HARDWARE_ONLY:
-        pytest.skip(f"{name} needs real hardware (covered by tests/hil)")
-    made: list[EmgSource] = []
-
-    def build() -> EmgSource:
-        dev = factory()
-        assert isinstance(dev, EmgSource)
-        assert f"{dev.kind}/{dev.backend}" == name
-        made.append(dev)
-        return dev
-
+    factory = factory_for(name, FACTORIES, __file__, "factory", "tests/hil")
+    build = Built(factory, EmgSource, name)
     yield build
-    for dev in made:
-        dev.close()
+    build.close_all()
 
 
 def read_n(dev: EmgSource, samples: int) -> list[EmgChunk]:
@@ -72,20 +58,11 @@ def read_n(dev: EmgSource, samples: int) -> list[EmgChunk]:
 
 
 def test_open_and_close_are_idempotent(make):
-    dev = make()
-    assert not dev.is_open
-    assert dev.open() is dev and dev.open() is dev
-    assert dev.is_open and dev.health.connected
-    dev.close()
-    dev.close()
-    assert not dev.is_open and not dev.health.connected
+    check_open_close(make())
 
 
 def test_context_manager_opens_and_closes(make):
-    dev = make()
-    with dev as d:
-        assert d is dev and dev.is_open
-    assert not dev.is_open
+    check_context_manager(make())
 
 
 def test_read_before_open_and_before_start_is_refused(make):

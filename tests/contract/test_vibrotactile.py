@@ -17,12 +17,12 @@ from typing import Callable
 
 import pytest
 
-import semgpbd
 from semgpbd.clock import Clock, MonotonicClock, SimClock
 from semgpbd.drivers.vibrotactile import Pattern, Pulse, Vibrotactile
 from semgpbd.errors import NotConnectedError
 
-HARDWARE_ONLY = object()
+from ._registered import HARDWARE_ONLY  # noqa: F401  (a FACTORIES value: the backend needs real hardware)
+from ._registered import Built, check_context_manager, check_open_close, factory_for, registered
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ FACTORIES: dict[str, Callable[..., Rig] | object] = {
     "vibrotactile/hi5": _hi5,
 }
 
-BACKENDS = [spec.full_name for spec in semgpbd.get_registry().specs("vibrotactile")]
+BACKENDS = registered("vibrotactile")
 
 FB1 = Pattern("FB#1", (Pulse(0.0, 1.0),))
 FB2 = Pattern("FB#2", (Pulse(0.0, 0.25), Pulse(0.5, 0.25)))
@@ -142,45 +142,20 @@ def test_the_bundled_vibrotactile_backends_are_registered():
 @pytest.fixture(params=BACKENDS)
 def rig(request) -> Rig:
     name = request.param
-    if name not in FACTORIES:
-        pytest.fail(f"{name} is registered but has no entry in FACTORIES of {__file__}; add a "
-                    "hardware-free rig (simulator or hil_fixtures emulator) or HARDWARE_ONLY")
-    factory = FACTORIES[name]
-    if factory is HARDWARE_ONLY:
-        pytest.skip(f"{name} needs real hardware (covered by tests/hil with --hardware)")
-    r = factory(request)
-    made: list[Vibrotactile] = []
-    inner = r.make
-
-    def build() -> Vibrotactile:
-        dev = inner()
-        assert isinstance(dev, Vibrotactile)
-        assert f"{dev.kind}/{dev.backend}" == name
-        made.append(dev)
-        return dev
-
+    r = factory_for(name, FACTORIES, __file__, "rig", "tests/hil with --hardware")(request)
+    build = Built(r.make, Vibrotactile, name)
     r.make = build
     yield r
-    for dev in made:
-        dev.close()
+    build.close_all()
 
 
 # -- lifecycle --------------------------------------------------------------------------------
 def test_open_and_close_are_idempotent(rig):
-    dev = rig.make()
-    assert not dev.is_open
-    assert dev.open() is dev and dev.open() is dev
-    assert dev.is_open and dev.health.connected
-    dev.close()
-    dev.close()
-    assert not dev.is_open and not dev.health.connected
+    check_open_close(rig.make())
 
 
 def test_context_manager_opens_and_closes(rig):
-    dev = rig.make()
-    with dev as d:
-        assert d is dev and dev.is_open
-    assert not dev.is_open
+    check_context_manager(rig.make())
 
 
 def test_commands_before_open_and_after_close_are_refused(rig):

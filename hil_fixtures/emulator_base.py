@@ -1,0 +1,169 @@
+"""The thread, lifecycle and event log every emulator shares.
+
+An emulator serves its device's protocol on a real transport (a pty pair, a loopback TCP
+socket) from one thread. :class:`EmulatorBase` owns that thread and what goes with it: the
+``start()`` / ``stop()`` lifecycle and context manager, the wake-up pipe that interrupts the
+thread's ``select()``, controls run on the thread (``emu.disconnect()``, ``emu.drop_connection()``),
+the event log with its ``on_event`` callback, the fault plan, and :attr:`errors`, the
+exceptions the thread did not expect (the pytest fixtures fail a test that leaves any).
+
+A subclass supplies the transport through the hooks ``_open_transport`` /
+``_close_transport``, what it waits on (``_watched``), what it does with what is ready
+(``_serve``) and how it applies a control (``_apply_control``).
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import threading
+from typing import Callable, Generic, Self, TypeVar
+
+from semgpbd.clock import Clock, MonotonicClock
+
+from hil_fixtures.faults import Fault, FaultPlan
+
+__all__ = ["EmulatorBase"]
+
+E = TypeVar("E")
+
+
+class EmulatorBase(Generic[E]):
+    """A device emulator served from one thread. Use as a context manager or start()/stop().
+
+    ``title`` names the emulator in "the <title> is not running", ``what`` in the other
+    messages; its thread is called ``semgpbd-<thread_name>``.
+    """
+
+    title: str = "emulator"
+    what: str = "emulator"
+    thread_name: str = "emulator"
+
+    def __init__(self, *, clock: Clock | None, faults: FaultPlan, on_event: Callable[[E], None] | None) -> None:
+        self.clock = clock if clock is not None else MonotonicClock()
+        self.faults = faults
+        self._on_event = on_event
+        self._lock = threading.Lock()
+        self._log: list[E] = []
+        self._controls: list[tuple[str, threading.Event]] = []
+        self._wake_r, self._wake_w = os.pipe()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        #: exceptions the emulator thread did not expect (a HIL run must end with none)
+        self.errors: list[BaseException] = []
+
+    # lifecycle -------------------------------------------------------------------------
+    def start(self) -> Self:
+        if self._thread is not None:
+            return self
+        self._open_transport()
+        self._thread = threading.Thread(target=self._run, name=f"semgpbd-{self.thread_name}", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 2.0) -> None:
+        """Stop the thread (joined within ``timeout`` s), then close the transport."""
+        self._stop.set()
+        self._poke()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            if self._thread.is_alive():  # pragma: no cover - reported by the fixture
+                self.errors.append(RuntimeError(f"{self.what} thread did not stop"))
+                return
+        self._close_transport()
+        for fd in (self._wake_r, self._wake_w):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self._wake_r = self._wake_w = -1
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def threads(self) -> list[threading.Thread]:
+        return [self._thread] if self._thread is not None else []
+
+    def __enter__(self) -> Self:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # controls --------------------------------------------------------------------------
+    def inject(self, kind: str, *, count: int = 1, skip: int = 0, match: tuple[str, ...] = (), **params) -> Fault:
+        """Queue a fault for upcoming commands (see the emulator's module docstring)."""
+        return self.faults.inject(kind, count=count, skip=skip, match=match, **params)
+
+    @property
+    def log(self) -> tuple[E, ...]:
+        with self._lock:
+            return tuple(self._log)
+
+    def clear_log(self) -> None:
+        with self._lock:
+            self._log.clear()
+
+    # hooks -----------------------------------------------------------------------------
+    def _open_transport(self) -> None:
+        """Create what the client connects to (called by ``start()``, before the thread)."""
+
+    def _close_transport(self) -> None:
+        """Close it (called by ``stop()`` once the thread has ended)."""
+
+    def _watched(self) -> list:
+        """The file descriptors or sockets to wait on besides the wake-up pipe."""
+        return []
+
+    def _serve(self, ready: list) -> None:
+        """Handle what ``select()`` found ready (on the emulator thread)."""
+
+    def _apply_control(self, action: str) -> None:
+        """Carry out a control queued by :meth:`_control` (on the emulator thread)."""
+
+    # internals -------------------------------------------------------------------------
+    def _poke(self) -> None:
+        try:
+            os.write(self._wake_w, b"x")
+        except OSError:
+            pass
+
+    def _control(self, action: str, timeout: float, doing: str | None = None) -> None:
+        """Have the thread carry out ``action``; waits up to ``timeout`` s (``doing`` words the
+        timeout message, default the action)."""
+        if not self.running:
+            raise RuntimeError(f"the {self.title} is not running; call start() first")
+        done = threading.Event()
+        with self._lock:
+            self._controls.append((action, done))
+        self._poke()
+        if not done.wait(timeout):
+            raise TimeoutError(f"{self.what} did not {doing or action} within {timeout} s")
+
+    def _emit(self, ev: E) -> None:
+        """Log ``ev`` and pass it to ``on_event``."""
+        with self._lock:
+            self._log.append(ev)
+        if self._on_event is not None:
+            self._on_event(ev)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._step()
+            except BaseException as exc:  # recorded, the fixture fails the test
+                self.errors.append(exc)
+                self._stop.wait(0.05)
+
+    def _step(self) -> None:
+        with self._lock:
+            controls, self._controls = self._controls, []
+        for action, done in controls:
+            self._apply_control(action)
+            done.set()
+        ready, _, _ = select.select([self._wake_r] + self._watched(), [], [], 0.1)
+        if self._wake_r in ready:
+            os.read(self._wake_r, 1024)
+        self._serve(ready)
