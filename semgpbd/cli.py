@@ -247,6 +247,8 @@ def cmd_demo(args) -> int:
     out = Path(args.out or f"semgpbd-out/{name}")
     if name == "wiring":
         return _demo_wiring(args, cfg, out, say)
+    if name == "compliance":
+        return _demo_compliance(args, cfg, out, say)
     if name == "cc-sim":
         res = run_cc_sim(cfg, seed=args.seed, progress=say)
         png = plot_cc_sim(res, out / "cc_sim.png")
@@ -484,6 +486,32 @@ def _demo_wiring(args, cfg: Config, out: Path, say) -> int:
     return 0
 
 
+def _demo_compliance(args, cfg: Config, out: Path, say) -> int:
+    import time as _time
+
+    from semgpbd.runtime.demo_compliance import run_compliance_demo
+    from semgpbd.storage.atomic import write_json_atomic
+
+    started = _time.monotonic()  # wall time of the run, for the report only
+    doc = run_compliance_demo(cfg, seed=args.seed, out_dir=out, feedback=not args.no_feedback, progress=say)
+    doc["wall_s"] = _time.monotonic() - started
+    write_json_atomic(out / "summary.json", doc)
+
+    def human():
+        push, stiff = doc["push"], doc["push_on_stiff"]
+        print(f"seed 001 continuous compliance on {doc['robot']}: {doc['cycles']}/{doc['cycles_run']} cyclic "
+              f"replays completed ({doc['wall_s']:.0f} s): results in {out}")
+        print("  mean γ per segment: " + ", ".join(f"{k} {v:.2f}" for k, v in doc["compliance_per_segment"].items()))
+        print("  tracking error per cycle (max, mm): " + " ".join(f"{e:.1f}" for e in doc["tracking_error_mm"]))
+        print(f"  push on {push['segment']} in cycle {push['cycle']}: {push['deviation_mm']:.1f} mm off the path, "
+              f"{'accepted' if push['accepted'] else 'REFUSED: ' + str(push['safety_stop'])}; the same push "
+              f"with low compliance throughout: {stiff['deviation_mm']:.1f} mm")
+        print(f"  figure: {doc['png']}")
+
+    _emit(args, doc, human)
+    return 0
+
+
 def cmd_report(args) -> int:
     from semgpbd.runtime.report import build_report
 
@@ -550,7 +578,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_monitor)
 
     s = sub.add_parser("demo", parents=[common], help="run a demo (default: wiring)")
-    s.add_argument("name", nargs="?", choices=["wiring", "cc-sim"], default=None,
+    s.add_argument("name", nargs="?", choices=["wiring", "cc-sim", "compliance"], default=None,
                    help="wiring: seed 000's experiment end to end (default); "
                         "cc-sim: seed 000 Fig. 2 through the whole pipeline")
     s.add_argument("--out", help="output directory (default semgpbd-out/<demo>)")

@@ -33,4 +33,8 @@ def semgpbd_make_operator(task, devices, seed, feedback, options):
         return make_wiring_operator(devices, seed, feedback, options)
     if task == "programming":
         return make_programming_operator(devices, seed, feedback, options)
+    if task == "compliance":
+        from semgpbd_sim.operator_compliance import make_compliance_operator
+
+        return make_compliance_operator(devices, seed, feedback, options)
     return None
