@@ -6,7 +6,7 @@ wiring task of §III-B by demonstration — kinesthetic S→T1, gripper closed a
 to T2; teleoperated T2→G4→T3, high compliance at T3, insertion at T4, gripper opened — with
 the programming going through synthetic sEMG → filters → estimator → FSM → vibration, and
 the program is replayed R times, the last two with T4 displaced by 5 mm (§III-B4). The first
-subjects also replay the same program with low compliance throughout (the ablation). The
+subject also replays the same program with low compliance throughout (the ablation). The
 feedback study of §IV-C follows: the instructions "gripper close, high compliance, gripper
 open" programmed 10 times with and 10 times without vibrotactile feedback, scored with the
 metrics T_P1, T_P2, T_G, T_C, failures and cumulative CC.
@@ -282,7 +282,7 @@ def _aggregate(rows: list[dict], repetitions: int) -> dict[str, Any]:
 
 def run_wiring_demo(cfg: Config, *, subjects: int = 10, repetitions: int = 5, feedback: bool = True,
                     seed: int | None = None, out_dir: str | Path = "semgpbd-out/wiring",
-                    study_repetitions: int = 10, ablation_subjects: int = 2, workers: int | None = None,
+                    study_repetitions: int = 10, ablation_subjects: int = 1, workers: int | None = None,
                     progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run the whole experiment; returns the summary document (see the module docstring)."""
     say = progress or (lambda _m: None)
