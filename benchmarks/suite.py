@@ -6,6 +6,7 @@ import os
 import platform
 
 from benchmarks.emg_bench import bench_emg
+from benchmarks.hand_bench import bench_hand
 from benchmarks.programming_bench import bench_programming
 from benchmarks.robot_bench import bench_robot
 
@@ -18,4 +19,5 @@ def run_all(*, quick: bool = False, seed: int = 0, progress=None) -> dict:
     out.update(bench_emg(repeats=1000 if quick else 8000, seed=seed, progress=progress))
     out.update(bench_programming(seed=seed, progress=progress))
     out.update(bench_robot(seed=seed, progress=progress))
+    out.update(bench_hand(seed=seed, progress=progress))
     return out

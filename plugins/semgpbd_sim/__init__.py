@@ -22,6 +22,8 @@ def semgpbd_register_backends(registry) -> None:
                  description="Schunk WSG50-110 on the sim arm's flange, WSG grasp state machine")
     registry.add("teleop", "sim-spacemouse", "semgpbd_sim.teleop:SimSpaceMouse", requires=("pybullet",),
                  description="scripted/settable 6-axis twist (a virtual operator's SpaceMouse)")
+    registry.add("hand", "sim", "semgpbd_sim.hand:SimHand", requires=("pybullet",),
+                 description="anthropomorphic 5x3-joint hand in pybullet, thumb/index/middle tip forces, seed 002 objects")
 
 
 @hookimpl
