@@ -249,6 +249,8 @@ def cmd_demo(args) -> int:
         return _demo_wiring(args, cfg, out, say)
     if name == "compliance":
         return _demo_compliance(args, cfg, out, say)
+    if name == "grasp":
+        return cmd_demo_grasp(args)
     if name == "cc-sim":
         res = run_cc_sim(cfg, seed=args.seed, progress=say)
         png = plot_cc_sim(res, out / "cc_sim.png")
@@ -265,6 +267,33 @@ def cmd_demo(args) -> int:
         _emit(args, doc, human)
         return 0
     raise SemgpbdError(f"unknown demo {name!r}")  # argparse choices keep us from here
+
+
+def cmd_demo_grasp(args) -> int:
+    """``semgpbd demo grasp``: seed 002 §3, grasp-strength regulation with virtual subjects."""
+    from semgpbd.runtime.demo_grasp import run_grasp_demo
+    from semgpbd.storage.atomic import write_json_atomic
+
+    cfg = _config(args)
+    out = Path(args.out or "semgpbd-out/grasp")
+    seed = int(cfg.get("session.seed") if args.seed is None else args.seed)
+    subjects = 4 if getattr(args, "subjects", None) is None else int(args.subjects)
+    doc = run_grasp_demo(cfg, subjects=subjects, seed=seed, out_dir=out, progress=_progress(args))
+    doc["json"] = str(write_json_atomic(out / "grasp.json", doc).resolve())
+
+    def human():
+        print("seed 002 §3 grasp-strength regulation, virtual subjects, vibrotactile feedback "
+              f"({doc['level_s']:g} s per level)")
+        print("  settling time (s) per level " + ", ".join(f"{x:g} N" for x in doc["levels_n"]))
+        for subj, objs in doc["results"].items():
+            cells = ["/".join("-" if not m["settled"] else f"{m['settling_time_s']:.1f}" for m in lv.values())
+                     for lv in objs.values()]
+            print(f"  {subj}: " + "  ".join(f"{o} {c}" for o, c in zip(objs, cells)))
+        print(f"  every level settled: {'yes' if doc['all_settled'] else 'NO'}")
+        print(f"  figures: {', '.join(doc['png'])}")
+
+    _emit(args, doc, human)
+    return 0 if doc["all_settled"] else 1
 
 
 def _calibration_for(cfg: Config, path: str, say) -> "Any":
@@ -578,7 +607,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_monitor)
 
     s = sub.add_parser("demo", parents=[common], help="run a demo (default: wiring)")
-    s.add_argument("name", nargs="?", choices=["wiring", "cc-sim", "compliance"], default=None,
+    s.add_argument("name", nargs="?", choices=["wiring", "cc-sim", "compliance", "grasp"], default=None,
                    help="wiring: seed 000's experiment end to end (default); "
                         "cc-sim: seed 000 Fig. 2 through the whole pipeline")
     s.add_argument("--out", help="output directory (default semgpbd-out/<demo>)")

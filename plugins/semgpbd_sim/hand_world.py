@@ -17,9 +17,13 @@ under a minute. Deterministic, as SimWorld.
 
 Servo loop (:class:`HandRig`, every step), the joint-level stiffness control of seed 002
 eqs. 6–8 (τ_J = K_J (θ_ref − θ)) with a little damping for the lightly damped phalanges:
-τ = clip(K_J (θ_ref − θ) − D θ̇, ±τ_max) per joint, in torque mode. The UB Hand's servos
-sit in the forearm and drive tendons; their reflected inertia is modelled as an
-``armature`` on every joint (it is also what keeps the loop stable on 10-25 g links).
+τ = clip(K_J (θ_ref − θ) − D θ̇, ±τ_max) per joint, in torque mode (pybullet's own PD mode
+gives the same trajectories but costs twice as much per step). The UB Hand's servos sit in
+the forearm and drive tendons; their reflected inertia is modelled as an ``armature`` on
+every joint (it is also what keeps the loop stable on 10-25 g links). End stops: a stiff
+spring-damper beyond each joint limit, on top of the servo (``stop_hits`` counts the steps
+a joint spent there; the references never leave the limits, so only an outside load gets
+a joint there).
 
 Fingertip forces: every contact on the distal links of thumb, index and middle (their
 tips carry the Optoforce-like domes), the force vector on the finger (normal plus both
@@ -106,13 +110,12 @@ class HandRig:
         self.q_closed = np.array(CLOSED_POSTURE)
         for j, q in zip(self.joints, self.q_open):
             p.resetJointState(self.body, j, float(q), physicsClientId=cid)
-        # the default velocity motors would hold the joints; torque control needs them off
+        # the default velocity motors would hold the joints; the servo law needs them off
         p.setJointMotorControlArray(self.body, self.joints, p.VELOCITY_CONTROL,
                                     forces=[0.0] * len(self.joints), physicsClientId=cid)
         self.reference = self.q_open.copy()
         self.q = self.q_open.copy()
-        self.dq = np.zeros_like(self.q)
-        self.torque = np.zeros_like(self.q)
+        self.stop_hits = 0          # steps with a joint against an end stop
         self._n = max(1, int(round(FORCE_WINDOW_S / world.dt)))
         self._ring = np.zeros((self._n, len(SENSED), 3))  # the last 10 ms of tip force vectors
         self._k = 0
@@ -132,7 +135,8 @@ class HandRig:
         beyond = np.minimum(q - self.lower, 0.0) + np.maximum(q - self.upper, 0.0)
         if beyond.any():  # an end stop: a stiff spring-damper, on top of the servo
             tau -= (STOP_STIFFNESS * beyond + STOP_DAMPING * dq) * (beyond != 0.0)
-        self.q, self.dq, self.torque = q, dq, tau
+            self.stop_hits += 1
+        self.q = q
         p.setJointMotorControlArray(self.body, self.joints, p.TORQUE_CONTROL, forces=tau.tolist(),
                                     physicsClientId=cid)
 
