@@ -166,7 +166,10 @@ class PwmFeedback:
     def update(self, t: float, nu: float) -> Pattern | None:
         if t < self._next:
             return None
-        self._next = t + self.period if math.isinf(self._next) else max(self._next + self.period, t)
+        # keep the beat when on time; after a pause start a new one from now, so two commands
+        # are never closer than one period (the motor's limit)
+        late = math.isinf(self._next) or t >= self._next + self.period
+        self._next = t + self.period if late else self._next + self.period
         width = min(1.0, max(0.0, float(nu))) * self.period
         if width < self.min_pulse_s:
             return Pattern("PWM", ())

@@ -89,3 +89,11 @@ def test_pwm_one_pulse_per_period_with_duty_cycle():
     assert pwm.update(0.5, 1.0) is None          # same period: no new command (1 Hz motor)
     assert pwm.update(1.0, 0.0).pulses == ()     # ν = 0: silent period
     assert pwm.update(2.0, 1.0).pulses[0].duration == pytest.approx(1.0)
+
+
+def test_pwm_after_a_pause_never_sends_two_commands_within_a_period():
+    pwm = PwmFeedback(rate_hz=1.0)
+    assert pwm.update(0.0, 0.5) is not None
+    assert pwm.update(3.5, 0.5) is not None      # after a pause: a new beat from 3.5 s
+    assert pwm.update(3.52, 0.5) is None         # not 20 ms later
+    assert pwm.update(4.5, 0.5) is not None
