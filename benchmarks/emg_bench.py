@@ -17,7 +17,8 @@ from semgpbd.emg.estimator import CoContractionEstimator, EmgPipeline
 from semgpbd.emg.notch_highpass_rms import FilterSpec
 from semgpbd.emg.protocol import CalibrationProtocol
 
-__all__ = ["median_us", "StraightforwardChain", "bench_emg"]
+__all__ = ["median_us", "StraightforwardChain", "bench_emg", "variable_chunks",
+           "filter_bytes_after_variable_chunks"]
 
 
 def median_us(fn: Callable[[], object], repeats: int, warmup: int = 50) -> float:
@@ -60,6 +61,62 @@ class StraightforwardChain:
         env = np.sqrt(np.maximum(s, 0.0) / self.W)
         self.buf = sq[-(self.W - 1):]
         return env, self.est.update(env)
+
+
+def filter_bytes_after_variable_chunks(spec: FilterSpec, channels: int = 8,
+                                       sizes: range = range(1, 257)) -> int:
+    """Bytes one streaming filter keeps (its own arrays plus the block matrices it caused to
+    be built, measured with tracemalloc) after one chunk of each size in ``sizes``."""
+    import gc
+    import tracemalloc
+
+    from semgpbd.emg import notch_highpass_rms as nhr
+
+    getattr(nhr, "_BLOCK_CACHE", {}).clear()  # count the shared block matrices it makes
+    gc.collect()
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        filt = nhr.StreamingEmgFilter(spec, channels)
+        rng = np.random.default_rng(0)
+        for n in sizes:
+            filt.process(rng.normal(0.0, 1e-4, (n, channels)))
+        gc.collect()
+        kept = tracemalloc.get_traced_memory()[0] - before
+        del filt
+    finally:
+        tracemalloc.stop()
+    return int(kept)
+
+
+def variable_chunks(raw: np.ndarray, cal: Calibration, spec: FilterSpec, *, seed: int,
+                    rounds: int) -> dict[str, float]:
+    """p99 of one update over random chunk sizes 1..256 (ours vs the sosfilt baseline, same
+    chunks, interleaved) and the filter's memory after every size once."""
+    rng = np.random.default_rng(seed + 1)
+    sizes = rng.integers(1, 257, size=rounds)
+    starts = rng.integers(0, raw.shape[0] - 256, size=rounds)
+    chunks = [np.ascontiguousarray(raw[a:a + n], dtype=np.float32) for a, n in zip(starts, sizes)]
+    ours, base = EmgPipeline(cal, spec), StraightforwardChain(spec, cal)
+    t_ours, t_base = np.empty(rounds), np.empty(rounds)
+    clock = time.perf_counter_ns
+    for c in chunks[:50]:  # warm-up
+        ours.update(c)
+        base.update(c)
+    for i, c in enumerate(chunks):
+        t0 = clock()
+        ours.update(c)
+        t1 = clock()
+        base.update(c)
+        t_base[i] = clock() - t1
+        t_ours[i] = t1 - t0
+    p99, p99b = float(np.percentile(t_ours, 99) / 1e3), float(np.percentile(t_base, 99) / 1e3)
+    return {
+        "emg_update_us_p99_variable_chunks": p99,
+        "emg_update_us_p99_variable_chunks_baseline": p99b,
+        "emg_update_p99_variable_chunks_ratio": p99 / p99b,
+        "emg_filter_bytes_after_variable_chunks": float(filter_bytes_after_variable_chunks(spec)),
+    }
 
 
 def _calibration_recording(seed: int, fs: float):
@@ -116,16 +173,22 @@ def bench_emg(*, repeats: int = 4000, seed: int = 0, progress=None) -> dict[str,
     ours_us = float(np.median(ours_t))
     base_us = float(np.median(base_t))
 
+    say("timing variable chunk sizes (1..256 samples, as LSL delivers them)")
+    var = variable_chunks(rec20, cal, spec, seed=seed, rounds=max(200, repeats // 8))
+
     say("timing 60 s of 8-channel data in one block")
     rng = np.random.default_rng(seed)
     block = np.tile(rec20, (int(np.ceil(60 * fs / rec20.shape[0])), 1))[: int(60 * fs)]
     block = (block + rng.normal(0, 1e-6, block.shape)).astype(np.float32)
-    batch = []
-    for _ in range(5):
-        pipe = EmgPipeline(cal, spec)
+    batch, batch_base = [], []
+    for _ in range(7):  # interleaved, fresh pipelines, so both pay the same start-up
+        pipe, ref = EmgPipeline(cal, spec), StraightforwardChain(spec, cal)
         t0 = time.perf_counter()
         pipe.update(block)
         batch.append((time.perf_counter() - t0) * 1e3)
+        t0 = time.perf_counter()
+        ref.update(block)
+        batch_base.append((time.perf_counter() - t0) * 1e3)
     say("timing the synthetic armband (motor-unit model) at full co-contraction")
     from semgpbd_sim.emg_source import SimEmgSource
 
@@ -142,6 +205,9 @@ def bench_emg(*, repeats: int = 4000, seed: int = 0, progress=None) -> dict[str,
         "baseline_update_us_median": base_us,
         "emg_update_speedup": base_us / ours_us,
         "batch_60s_ms": float(np.median(batch)),
+        "batch_60s_ms_baseline": float(np.median(batch_base)),
+        "batch_speedup_vs_scipy": float(np.median(batch_base) / np.median(batch)),
+        **var,
         "calibration_fit_s": float(np.median(t_fit)),
         "calibration_recording_s": float(rec20.shape[0] / fs),
     }

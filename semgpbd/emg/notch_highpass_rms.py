@@ -7,9 +7,17 @@ activation (seed 000 eq. 8).
 
 All sections form one SOS cascade (notch + Butterworth). Small chunks — the 10-sample
 packets of a 1 kHz armband — go through an exact block state-space form of that cascade
-(a few small matrix products instead of a per-section loop); large blocks go through
+(one small matrix product instead of a per-section loop); larger blocks go through
 ``scipy.signal.sosfilt``. Both share one state vector (sosfilt's ``zi`` layout), so a
 recording fed at once or in chunks of any sizes gives the same output to float tolerance.
+
+Memory and latency are bounded whatever the chunk sizes a source delivers (LSL delivers
+variable ones): block matrices exist only for chunks of at most :data:`_BLOCK_MAX` samples,
+built once per filter design and shared by every filter of that design (at most
+``_BLOCK_MAX`` matrices of (6 + n)² doubles, about 0.2 MiB in all), and a product of that
+size stays below the sizes at which a threaded BLAS splits work over threads, so a chunk's
+latency does not depend on BLAS threading. Chunks above the bound take ``sosfilt``, whose
+cost per sample is already low there.
 The RMS keeps the last ``W − 1`` squared samples; before the first ``W`` samples the window
 is padded with zeros.
 
@@ -30,8 +38,14 @@ import scipy.signal as ss
 
 __all__ = ["FilterSpec", "design_cascade", "StreamingEmgFilter"]
 
-#: chunks up to this many samples use the cached block state-space matrices
-_BLOCK_MAX = 256
+#: chunks up to this many samples use the block state-space matrices (larger: sosfilt). At 32
+#: the largest matrix is 38 × 38 and the cache of one design holds at most ~0.2 MiB.
+_BLOCK_MAX = 32
+
+#: block matrices by (cascade bytes, n), shared by every filter of the same design; bounded
+#: to a few designs so a long-lived process that builds many specs does not grow
+_BLOCK_CACHE: dict[tuple[bytes, int], np.ndarray] = {}
+_BLOCK_CACHE_DESIGNS = 8
 
 
 @dataclass(frozen=True)
@@ -104,6 +118,32 @@ def _state_space_of(sos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return A, zf.ravel().copy(), C, float(y[0])
 
 
+def _block_matrix(sos: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float,
+                  n: int) -> np.ndarray:
+    """The exact block form G of ``n`` steps of (A, B, C, D): [y; s'] = G @ [s; x]."""
+    key = (sos.tobytes(), n)
+    G = _BLOCK_CACHE.get(key)
+    if G is not None:
+        return G
+    k = A.shape[0]
+    powers = [np.eye(k)]
+    for _ in range(n):
+        powers.append(A @ powers[-1])
+    obs = np.array([C @ powers[i] for i in range(n)])                  # n × k
+    h = np.concatenate(([D], [C @ powers[i] @ B for i in range(n - 1)]))
+    toe = np.zeros((n, n))
+    for i in range(n):
+        toe[i, : i + 1] = h[i::-1]
+    ctrl = np.stack([powers[n - 1 - j] @ B for j in range(n)], axis=1)  # k × n
+    G = np.block([[obs, toe], [powers[n], ctrl]])
+    G.setflags(write=False)
+    designs = {d for d, _ in _BLOCK_CACHE}
+    if key[0] not in designs and len(designs) >= _BLOCK_CACHE_DESIGNS:
+        _BLOCK_CACHE.clear()  # rare: many designs in one process; rebuild on demand
+    _BLOCK_CACHE[key] = G
+    return G
+
+
 class StreamingEmgFilter:
     """Per-channel notch → high-pass → running RMS with carried state.
 
@@ -138,22 +178,11 @@ class StreamingEmgFilter:
 
     # -- filtering -----------------------------------------------------------------------
     def _block(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """(G, buffer) for chunks of ``n`` samples: [y; s'] = G @ [s; x] (exact block form)."""
+        """(G, buffer) for chunks of ``n`` <= _BLOCK_MAX samples: [y; s'] = G @ [s; x]."""
         m = self._blocks.get(n)
         if m is None:
-            A, B, C, D = self._A, self._B, self._C, self._D
-            k = A.shape[0]
-            powers = [np.eye(k)]
-            for _ in range(n):
-                powers.append(A @ powers[-1])
-            obs = np.array([C @ powers[i] for i in range(n)])                  # n × k
-            h = np.concatenate(([D], [C @ powers[i] @ B for i in range(n - 1)]))
-            toe = np.zeros((n, n))
-            for i in range(n):
-                toe[i, : i + 1] = h[i::-1]
-            ctrl = np.stack([powers[n - 1 - j] @ B for j in range(n)], axis=1)  # k × n
-            G = np.block([[obs, toe], [powers[n], ctrl]])
-            m = (G, np.empty((k + n, self.channels)))
+            m = (_block_matrix(self.sos, self._A, self._B, self._C, self._D, n),
+                 np.empty((self._A.shape[0] + n, self.channels)))
             self._blocks[n] = m
         return m
 
@@ -189,8 +218,8 @@ class StreamingEmgFilter:
         W, n = self._W, y.shape[0]
         if n == 0:  # an empty chunk (allowed by EmgSource.read): nothing to add, state unchanged
             return np.empty_like(y)
-        sq = y * y
         if n <= W:
+            sq = y * y
             # running sum: S_i = S_{i-1} + y_i² − (square leaving the window)
             p, e = self._pos, self._pos + n
             if e <= W:
@@ -213,26 +242,29 @@ class StreamingEmgFilter:
             return np.sqrt(out, out=out)
         else:
             # window sums from per-block prefix and suffix sums: no cumulative sum runs longer
-            # than one window, so a loud burst cannot leave rounding residue in later quiet
-            ordered = np.concatenate((self._ring[self._pos:], self._ring[: self._pos], sq))
-            total = ordered.shape[0]
-            m = -(-total // W)
-            blocks = np.zeros((m * W, self.channels))
-            blocks[:total] = ordered
-            blocks = blocks.reshape(m, W, self.channels)
-            prefix = np.cumsum(blocks, axis=1)
-            suffix = np.cumsum(blocks[:, ::-1], axis=1)[:, ::-1]
-            g = np.arange(W, total)  # window ending at ordered[g] covers ordered[g-W+1 : g+1]
-            k, r = np.divmod(g, W)
-            s = prefix[k, r]
-            nxt = r + 1
-            inner = nxt < W
-            s[inner] += suffix[k[inner] - 1, nxt[inner]]
-            self._ring = ordered[-W:].copy()
+            # than one window, so a loud burst cannot leave rounding residue in later quiet.
+            # Blocks of W: the window ending at block k, offset r covers block k-1 from r+1
+            # on (its suffix sum) and block k up to r (its prefix sum) - plain slices.
+            C = self.channels
+            m = -(-(W + n) // W)
+            buf = np.empty((m * W, C))
+            p = self._pos
+            buf[: W - p] = self._ring[p:]
+            buf[W - p: W] = self._ring[:p]
+            np.multiply(y, y, out=buf[W: W + n])
+            buf[W + n:] = 0.0
+            self._ring = buf[n: W + n].copy()  # the last W squares, before the sums below
             self._pos = 0
             self._sum = self._ring.sum(axis=0)
-        np.maximum(s, 0.0, out=s)
-        return np.sqrt(s * (1.0 / W))
+            blocks = buf.reshape(m, W, C)
+            suffix = np.cumsum(blocks[:-1, ::-1], axis=1)[:, ::-1]
+            s3 = np.cumsum(blocks[1:], axis=1)
+            s3[:, :-1] += suffix[:, 1:]
+            s = s3.reshape(-1, C)[:n]
+            # in place: a fresh 60 s array costs more in page faults than the arithmetic
+            np.maximum(s, 0.0, out=s)
+            s *= 1.0 / W
+            return np.sqrt(s, out=s)
 
     def process(self, x: np.ndarray) -> np.ndarray:
         """RMS envelope [n, channels] (V) of raw samples ``x`` [n, channels] (V)."""

@@ -144,3 +144,44 @@ def test_an_empty_chunk_gives_an_empty_envelope_and_leaves_the_filter_state_alon
     yb = np.concatenate([first, empty, b.process(x[150:])])
     assert empty.shape == (0, 8)
     np.testing.assert_array_equal(ya, yb)
+
+
+def test_memory_stays_bounded_whatever_the_chunk_sizes():
+    """One chunk of every size 1..256 (LSL delivers variable sizes): the filter and the block
+    matrices it caused to be built stay under 1 MiB (they were 48 MiB, one dense matrix kept
+    per size)."""
+    from benchmarks.emg_bench import filter_bytes_after_variable_chunks
+
+    kept = filter_bytes_after_variable_chunks(FilterSpec(), 8)
+    assert 0 < kept <= 1 << 20, kept
+
+
+def test_block_matrices_are_shared_and_small_enough_not_to_be_split_over_blas_threads():
+    """The per-chunk product is at most (6 + 32)² × channels: below the sizes at which a
+    threaded BLAS parallelises, so latency does not depend on BLAS threading; and filters of
+    one design share the matrices instead of each building its own."""
+    from semgpbd.emg import notch_highpass_rms as nhr
+
+    a, b = StreamingEmgFilter(FilterSpec(), 8), StreamingEmgFilter(FilterSpec(), 8)
+    x = _signal(64)
+    for f in (a, b):
+        for n in (1, 10, nhr._BLOCK_MAX, nhr._BLOCK_MAX + 1, 256):
+            f.process(x[:n])
+    assert set(a._blocks) == {1, 10, nhr._BLOCK_MAX}  # larger chunks take sosfilt
+    assert all(a._blocks[n][0] is b._blocks[n][0] for n in a._blocks)
+    assert max(G.shape[0] for G, _ in a._blocks.values()) <= 6 + 32
+
+
+@pytest.mark.parametrize("n", [201, 399, 400, 401, 4000])
+def test_big_blocks_match_a_direct_window_mean(n):
+    """The big-block RMS path (chunks longer than the window) against np.convolve of the
+    squares over an explicit 200-sample window, with the stream's earlier samples carried."""
+    x = _signal(300 + n, ch=3, seed=n)
+    spec = FilterSpec()
+    f = StreamingEmgFilter(spec, 3)
+    f.process(x[:300])
+    got = f.process(x[300:])
+    y = _reference_band(spec, x)
+    sq = np.vstack([np.zeros((199, 3)), y * y])
+    want = np.sqrt(np.stack([np.convolve(sq[:, c], np.ones(200), "valid") for c in range(3)], 1) / 200)
+    np.testing.assert_allclose(got, want[300:], rtol=1e-9, atol=1e-15)
