@@ -23,6 +23,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from semgpbd import config_schema
 from semgpbd.errors import ConfigError
 from semgpbd.registry import KINDS
 
@@ -162,6 +163,18 @@ class Config:
     path: str | None = None
     profile: str | None = None
     profiles: tuple[str, ...] = field(default_factory=tuple)
+    #: where each value set by a layer came from (dotted key -> file path, "profile 'P' in
+    #: FILE", "--set", ...); keys not in it come from the embedded default
+    sources: dict[str, str] = field(default_factory=dict, compare=False, repr=False)
+
+    def source_of(self, dotted: str) -> str:
+        """Where the value of ``dotted`` came from (the longest recorded prefix wins)."""
+        parts = dotted.split(".")
+        for n in range(len(parts), 0, -1):
+            src = self.sources.get(".".join(parts[:n]))
+            if src is not None:
+                return src
+        return "<embedded default>"
 
     def get(self, dotted: str) -> Any:
         """Value at ``a.b.c``; ConfigError naming the nearest key when absent."""
@@ -192,18 +205,34 @@ class Config:
     def roles(self) -> list[str]:
         return sorted(self.data.get("devices", {}))
 
-    def with_overrides(self, overrides: dict[str, Any]) -> "Config":
-        """A copy with ``overrides`` (a nested dict like the file) merged and validated."""
+    def with_overrides(self, overrides: dict[str, Any], source: str = "<overrides>") -> "Config":
+        """A copy with ``overrides`` (a nested dict like the file) merged and validated;
+        ``source`` names them in errors (the CLI passes ``--set``)."""
         if "profiles" in overrides:
-            raise ConfigError("overrides cannot contain 'profiles'; select a profile with "
-                              "load_config(profile=...)", key="profiles", path="<overrides>")
-        _validate(overrides, _SCHEMA, "", "<overrides>", top=True)
+            raise ConfigError(f"{source} cannot contain 'profiles'; select a profile with "
+                              "--profile", key="profiles", path=source)
+        _validate(overrides, _SCHEMA, "", source, top=True)
         merged = _merge(self.data, overrides)
-        _check_devices_complete(merged, "<overrides>")
-        return Config(merged, self.path, self.profile, self.profiles)
+        _check_devices_complete(merged, source)
+        sources = {**self.sources, **_sources_of(overrides, source)}
+        cfg = Config(merged, self.path, self.profile, self.profiles, sources)
+        config_schema.check(merged, cfg.source_of)
+        return cfg
 
 
 _SCHEMA = {k: v for k, v in _default_data().items() if k != "devices"}
+
+
+def _sources_of(data: dict, source: str, prefix: str = "") -> dict[str, str]:
+    """dotted key -> ``source`` for every leaf (and empty table) of ``data``."""
+    out: dict[str, str] = {}
+    for key, value in data.items():
+        dotted = f"{prefix}{key}"
+        if isinstance(value, dict) and value:
+            out.update(_sources_of(value, source, dotted + "."))
+        else:
+            out[dotted] = source
+    return out
 
 
 def default_config() -> Config:
@@ -256,7 +285,12 @@ def load_config(path: str | os.PathLike | None = None, profile: str | None = Non
                               key=f"profiles.{profile}", path=spath, suggestion=near)
         merged = _merge(merged, profiles[profile])
     _check_devices_complete(merged, spath)
-    return Config(merged, spath, profile, tuple(sorted(profiles)))
+    sources = _sources_of({k: v for k, v in file_data.items() if k != "profiles"}, _where(spath))
+    if profile is not None:
+        sources.update(_sources_of(profiles[profile], f"profile '{profile}' in {_where(spath)}"))
+    cfg = Config(merged, spath, profile, tuple(sorted(profiles)), sources)
+    config_schema.check(merged, cfg.source_of)
+    return cfg
 
 
 _PLAIN_TYPES = (str, int, float, bool, list, tuple, dict)
