@@ -6,6 +6,15 @@ wall time, so a crash or SIGKILL loses at most the last 100 ms: SQLite in WAL mo
 every committed transaction across a process crash. ``JournalReader`` opens a journal (even
 one whose writer was killed) read-only and gives the streams back as arrays.
 
+Every journal records how its session ended (meta ``end``, see :data:`END_STATUSES`):
+``complete``, ``interrupted`` by a signal, ``safety_stop`` with the reason, or ``crashed``
+with the exception; used as a context manager the writer records it from how the ``with``
+block was left. A clean close checkpoints the WAL into the main file and switches the file
+back to a rollback journal, so the ``.journal`` file alone holds everything (it can be copied
+on its own) and readers create no ``-wal``/``-shm``. A journal without an end record was
+written by an older version or its writer was killed (SIGKILL, power): :data:`UNKNOWN_END`.
+Naming: :func:`journal_path_for` (docs/journal.md).
+
 This is storage, so it may keep wall time (the commit cadence); sample times inside the rows
 are whatever clock the session runs on.
 """
@@ -23,7 +32,8 @@ import numpy as np
 from semgpbd.clock import Clock, MonotonicClock
 from semgpbd.errors import ProgramFormatError
 
-__all__ = ["JOURNAL_VERSION", "SessionJournal", "JournalReader"]
+__all__ = ["JOURNAL_VERSION", "SessionJournal", "JournalReader", "END_STATUSES", "UNKNOWN_END",
+           "journal_path_for", "end_text"]
 
 JOURNAL_VERSION = 1
 
@@ -44,6 +54,56 @@ CREATE TABLE IF NOT EXISTS feedback (id INTEGER PRIMARY KEY, t REAL NOT NULL, op
 
 
 _RESERVED_META = ("format", "version")
+
+#: how a session can end (meta ``end.status``)
+END_STATUSES = ("complete", "interrupted", "safety_stop", "crashed")
+#: what a journal without an end record says
+UNKNOWN_END = "unknown end (written by an older version or killed)"
+_SIDECARS = ("-wal", "-shm", "-journal")
+#: journal kinds with a default name beside their program (docs/journal.md)
+JOURNAL_KINDS = ("teach", "replay")
+
+
+def end_text(status: str, reason: str | None) -> str:
+    """The one-line description of a session end, as ``report`` shows it."""
+    if status == "complete":
+        return "complete" + (f" ({reason})" if reason else "")
+    if status == "interrupted":
+        return f"interrupted by signal {reason or 'unknown'}"
+    if status == "safety_stop":
+        return f"stopped by safety: {reason or 'unknown reason'}"
+    if status == "crashed":
+        return f"crashed: {reason or 'unknown exception'}"
+    return UNKNOWN_END
+
+
+def _end_from_exception(exc: BaseException) -> tuple[str, str]:
+    from semgpbd.errors import SafetyStop
+    from semgpbd.runtime.signals import Terminated
+
+    if isinstance(exc, Terminated):
+        return "interrupted", exc.name
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted", "SIGINT"
+    if isinstance(exc, SafetyStop):
+        return "safety_stop", str(exc)
+    return "crashed", f"{type(exc).__name__}: {exc}"
+
+
+def journal_path_for(program: str | os.PathLike, kind: str) -> Path:
+    """The default journal of a ``kind`` ("teach" or "replay") session on ``program``: beside
+    it, the program's name without ``.json`` + ``.KIND.journal`` (``P.json`` → ``P.teach.journal``,
+    ``P.replay.journal``); when taken, ``P.KIND-1.journal``, ``-2``, ... (journals are never
+    overwritten)."""
+    if kind not in JOURNAL_KINDS:
+        raise ValueError(f"journal kind must be one of {JOURNAL_KINDS}, got {kind!r}")
+    p = Path(program)
+    stem = p.name[:-len(".json")] if p.name.endswith(".json") else p.name
+    for i in range(10000):
+        q = p.with_name(f"{stem}.{kind}{'' if i == 0 else f'-{i}'}.journal")
+        if not q.exists() and not any(Path(f"{q}{s}").exists() for s in _SIDECARS):
+            return q
+    raise FileExistsError(f"too many journals named like {p.with_name(f'{stem}.{kind}.journal')}")
 
 
 def _meta_json(key: Any, value: Any) -> str:
@@ -75,6 +135,10 @@ class SessionJournal:
         if self.path.exists():
             raise FileExistsError(f"journal {self.path} already exists; journals are append-only "
                                   "records of one session, choose a new path")
+        for suffix in _SIDECARS:   # a leftover sidecar of a deleted journal: not ours to mix in
+            if Path(f"{self.path}{suffix}").exists():
+                raise FileExistsError(f"{self.path}{suffix} already exists (left by a journal that was "
+                                      "deleted without it); remove it or choose a new path")
         self._db = sqlite3.connect(str(self.path), isolation_level="DEFERRED", check_same_thread=False)
         try:
             self._db.execute("PRAGMA journal_mode=WAL")
@@ -95,6 +159,7 @@ class SessionJournal:
         self._last_commit = self._clock.now()
         self._pending = 0
         self._closed = False
+        self._end: tuple[str, str | None] | None = None
 
     # -- appends -------------------------------------------------------------------------
     def append_emg(self, t: np.ndarray, sequence: int, data: np.ndarray) -> None:
@@ -149,17 +214,51 @@ class SessionJournal:
         self._pending = 0
         self._last_commit = self._clock.now()
 
+    def record_end(self, status: str, reason: str | None = None) -> None:
+        """Say how the session ended (``status`` in :data:`END_STATUSES`; ``reason``: the time
+        limit, the signal's name, the safety limit, the exception). Written at ``close()``; an
+        exception leaving the ``with`` block overrides it, since the session did not end so."""
+        if status not in END_STATUSES:
+            raise ValueError(f"journal end status must be one of {END_STATUSES}, got {status!r}")
+        self._end = (status, None if reason is None else str(reason))
+
     def close(self) -> None:
-        if not self._closed:
-            self._closed = True
+        """Record the end (``complete`` unless :meth:`record_end` said otherwise), commit, and
+        checkpoint the WAL into the main file: afterwards the ``.journal`` file alone holds
+        the session, in rollback-journal mode, so readers need (and create) no sidecars."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            status, reason = self._end or ("complete", None)
+            self._db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", ("end", json.dumps(
+                {"status": status, "reason": reason, "text": end_text(status, reason)})))
             self.commit()
+            try:
+                self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+                self._db.execute("PRAGMA journal_mode=DELETE")
+            except sqlite3.OperationalError:
+                pass   # a reader holds it open: the WAL stays, as correct, and goes at its close
+        finally:
             self._db.close()
 
     def __enter__(self) -> "SessionJournal":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc is not None and not self._closed:
+            self._end = _end_from_exception(exc)
         self.close()
+
+
+def _header_is_wal(p: Path) -> bool:
+    """The SQLite header's read/write versions (bytes 18-19) are 2 in WAL mode."""
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(20)
+    except OSError:
+        return False
+    return head.startswith(b"SQLite format 3\x00") and head[18:20] == b"\x02\x02"
 
 
 class JournalReader:
@@ -175,8 +274,13 @@ class JournalReader:
         if not p.is_file():
             raise ProgramFormatError(f"journal {p} does not exist", path=str(p))
         # a URI, so mode=ro is honoured; as_uri() escapes '#', '?', '%' and spaces, which in
-        # a bare "file:{p}" would cut the path short and open (and create) another file
-        uri = p.resolve().as_uri() + "?mode=ro"
+        # a bare "file:{p}" would cut the path short and open (and create) another file.
+        # A cleanly closed journal is in rollback mode: mode=ro creates nothing beside it. One
+        # still in WAL mode with no -wal beside it has nothing outside the main file: opened
+        # immutable, so no -shm is made; one with its -wal (a killed writer) reads it.
+        self._wal_mode = _header_is_wal(p)
+        self._wal_missing = self._wal_mode and not Path(f"{p}-wal").exists()
+        uri = p.resolve().as_uri() + ("?immutable=1" if self._wal_missing else "?mode=ro")
         try:
             self._db = sqlite3.connect(uri, uri=True)
         except sqlite3.Error as exc:
@@ -187,10 +291,30 @@ class JournalReader:
             self._db.close()
             raise
 
+    @property
+    def end(self) -> dict[str, Any]:
+        """How the session ended: ``{"status", "reason", "text"}``; status ``unknown`` (text
+        :data:`UNKNOWN_END`) for a journal without an end record (older version, or killed)."""
+        e = self.meta.get("end")
+        if (isinstance(e, dict) and e.get("status") in END_STATUSES
+                and (e.get("reason") is None or isinstance(e.get("reason"), str))):
+            return {"status": e["status"], "reason": e.get("reason"),
+                    "text": end_text(e["status"], e.get("reason"))}
+        return {"status": "unknown", "reason": None, "text": UNKNOWN_END}
+
+    @property
+    def end_is_complete(self) -> bool:
+        return self.end["status"] == "complete"
+
     def _read_meta(self, p: Path) -> dict[str, Any]:
         try:
             raw = self._db.execute("SELECT key, value FROM meta").fetchall()
         except sqlite3.DatabaseError as exc:
+            if self._wal_missing and "no such table" in str(exc):
+                raise ProgramFormatError(
+                    f"journal {p} holds no data in its main file and there is no {p.name}-wal beside "
+                    "it: its writer was killed before its first checkpoint, so the session is in "
+                    f"{p.name}-wal; copy that file (and {p.name}-shm) along with it", path=str(p)) from None
             raise ProgramFormatError(f"{p} is not a semgpbd journal: {exc}", path=str(p)) from None
         meta = dict(raw)
         if meta.get("format") != "semgpbd.journal":
