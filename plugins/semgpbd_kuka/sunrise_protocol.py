@@ -9,8 +9,8 @@ Sources: protocols.md §4(a); Modi1987/KST-Kuka-Sunrise-Toolbox,
 Link
 ----
 The Sunrise application is the TCP server (port 30001, one client, it gives up when nobody
-connects within 60 s). Text is ASCII, one command or reply per line ended by LF (a CR before
-the LF is tolerated). Numbers are separated by ``_`` and each number is *followed* by ``_``:
+connects within 60 s). Text is ASCII, one command or reply per line ended by LF; like the
+server's ``Scanner.nextLine`` a bare CR and a CRLF end a line too (:class:`LineReader`). Numbers are separated by ``_`` and each number is *followed* by ``_``:
 ``jp_0.1_0.2_0.3_0.4_0.5_0.6_0.7_`` (a command: name, ``_``, numbers) and
 ``0.1_0.2_0.3_0.4_0.5_0.6_0.7_`` (a reply: numbers only). The server formats numbers with
 Java's ``Double.toString``: ``0.001``, ``123.456``, ``1.0E-4``, ``1.0E7``, ``-0.0``
@@ -24,19 +24,30 @@ Replies (from the server source)
 - ``nak`` means the server refused the command (the semgpbd extensions use it for a value
   outside the Sunrise limits, a command in the wrong mode, an unreachable target);
 - ``jf_…``, ``DcSeCar_…``, ``end`` and unknown commands get **no reply** at all;
-- while a servo mode runs, the KST state queries (``getJointsPositions``, ``Eef_pos``,
-  ``Torques_ext_J`` …) are not answered; the servo-mode queries ``jpExT_``/``jpMT_``/
-  ``jpEEfP_``/``jpJP_`` (joint servo) and ``DcSeCarExT_``/``DcSeCarMT_``/``DcSeCarEEfP_``/
-  ``DcSeCarJP_`` (Cartesian servo) send a target and answer with one quantity.
+- two server threads (KST 1.7 LTS, :func:`kst_thread`): the socket reader answers ``jf_``,
+  ``end``, ``jp*``, ``vel*``, ``cArtixanPosition*``, ``stopDirectServoJoints``, ``DcSe*``,
+  ``getJointsPositions``, ``blueOn``/``blueOff``, ``pin*on``/``off``, ``getPin*`` (and the
+  ``sg`` extensions) in every mode; the main loop handles ``TFtrans_``,
+  ``startDirectServoJoints``, ``stDcEEf_``, ``startSmartImpedneceJoints`` (sic),
+  ``handGuiding``, ``doPTP*``, ``jRelVel_``, ``Torques_*``, ``Eef_*``, which are therefore
+  **not answered while a servo mode runs**;
+- the servo-mode queries ``jpExT_``/``jpMT_``/``jpEEfP_``/``jpJP_``/``jpEEfFrelEEF_`` (joint
+  servo) and ``DcSeCarExT_``/``DcSeCarMT_``/``DcSeCarEEfP_``/``DcSeCarJP_``/
+  ``DcSeCarEEfFrelEEF_`` (Cartesian servo) send a target and answer with one quantity
+  (:func:`reply_fields`): external / measured joint torques (7), the end-effector **pose**
+  (``EEfP``, 6: x y z mm, A B C rad; servers before May 2019 sent the 3-value force here),
+  the joints (7), the end-effector force in the tool frame (``EEfFrelEEF``, 3 N);
+- ``stopDirectServoJoints`` ends every servo mode, joint or Cartesian, and answers ``done``.
 
 Units and frames (KST, Sunrise ``Frame``)
 -----------------------------------------
 Joint angles rad; torques N·m; forces N; Cartesian positions **mm**; orientations as KUKA's
 A, B, C in **rad**, the intrinsic Z-Y'-X'' convention: R = Rz(A)·Ry(B)·Rx(C)
-(:func:`abc_to_quaternion`, :func:`quaternion_to_abc`). ``Eef_pos`` is the flange frame in
-the robot base (``getCurrentCartesianPosition(flange)``); ``Eef_force``/``Eef_moment`` are
-``getExternalForceTorque(flange)`` (measured at the flange, **[verify]** expressed in the
-flange orientation, the one-argument overload's default). This module converts to the
+(:func:`abc_to_quaternion`, :func:`quaternion_to_abc`). ``Eef_pos`` is the tool's default
+motion frame in the robot base (``getCurrentCartesianPosition(tool frame)``: the flange until
+a tool is attached by ``TFtrans_`` or ``sgTcp_``); ``Eef_force``/``Eef_moment`` and the
+``EEfFrelEEF`` replies are ``getExternalForceTorque(tool frame)`` (measured at that frame,
+**[verify]** expressed in its orientation, the one-argument overload's default). This module converts to the
 library's SI :class:`~semgpbd.drivers.arm.Pose` (m, quaternion x, y, z, w).
 
 The semgpbd extensions (the ``sg`` prefix matches none of the KST dispatcher's
@@ -96,7 +107,7 @@ __all__ = [
     "TRANSLATIONAL_STIFFNESS_MAX", "ROTATIONAL_STIFFNESS_MAX", "DAMPING_RATIO_MIN", "DAMPING_RATIO_MAX",
     # KST commands
     "GET_JOINTS_POSITIONS", "EEF_POS", "EEF_FORCE", "EEF_MOMENT", "TORQUES_EXT_J", "TORQUES_M_J",
-    "START_DIRECT_SERVO_JOINTS", "STOP_DIRECT_SERVO_JOINTS", "ST_DC_EEF", "HAND_GUIDING", "DO_PTP_IN_JS",
+    "reply_fields", "kst_thread", "READER_PREFIXES", "MAIN_LOOP_PREFIXES", "START_DIRECT_SERVO_JOINTS", "STOP_DIRECT_SERVO_JOINTS", "ST_DC_EEF", "HAND_GUIDING", "DO_PTP_IN_JS",
     "END", "encode_jp", "encode_jf", "encode_jp_query", "encode_dc_se_car", "encode_j_rel_vel",
     # extensions
     "SG_VERSION", "SG_STATE", "SG_CI_STOP", "SG_GC_ON", "SG_GC_OFF", "encode_tcp", "encode_ci_start",
@@ -146,10 +157,58 @@ SG_GC_OFF = b"sgGcOff\n"
 KNOWN_COMMANDS = (
     "getJointsPositions", "Eef_pos", "Eef_force", "Eef_moment", "Torques_ext_J", "Torques_m_J",
     "startDirectServoJoints", "stopDirectServoJoints", "jp", "jf", "jpExT", "jpMT", "jpEEfP", "jpJP",
-    "stDcEEf", "DcSeCar", "DcSeCarExT", "DcSeCarMT", "DcSeCarEEfP", "DcSeCarJP", "handGuiding",
-    "jRelVel", "doPTPinJS", "end",
+    "jpEEfFrelEEF", "stDcEEf", "DcSeCar", "DcSeCarExT", "DcSeCarMT", "DcSeCarEEfP", "DcSeCarJP",
+    "DcSeCarEEfFrelEEF", "handGuiding", "jRelVel", "doPTPinJS", "end", "TFtrans", "cArtixanPosition",
+    "cArtixanPositionCirc1", "cArtixanPositionCirc2", "blueOn", "blueOff",
+    "pin1on", "pin1off", "pin2on", "pin2off", "pin11on", "pin11off", "pin12on", "pin12off",
+    "getPin3", "getPin4", "getPin10", "getPin13", "getPin16",
     "sgVersion", "sgTcp", "sgCiStart", "sgCi", "sgState", "sgCiStop", "sgGcOn", "sgGcOff",
 )
+
+#: the KST 1.7 LTS socket-reader thread's ``startsWith`` prefixes (BackgroundTask), in its
+#: order, plus the semgpbd extensions (``sg``, answered by the same thread): answered in every mode
+READER_PREFIXES = ("jf_", "end", "jp", "vel", "cArtixanPosition", "stopDirectServoJoints", "DcSe",
+                   "getJointsPositions", "blueOn", "blueOff", "pin", "getPin", "sg")
+#: the main loop's prefixes (MatlabToolboxServer.run): not looked at while a servo mode runs
+MAIN_LOOP_PREFIXES = ("TFtrans", "startDirectServoJoints", "stDcEEf_", "stVelDcJoint_",
+                      "startSmartImpedneceJoints", "handGuiding", "preciseHandGuiding", "doPTPin", "doPTP!",
+                      "jRelVel", "Torques", "Eef")
+_EEF_MAIN = ("Eef_force", "Eef_moment", "Eef_pos")          # the main loop compares these with equals()
+
+
+def kst_thread(line: str) -> str | None:
+    """Which KST 1.7 server thread takes a request line: ``"reader"`` (answered in every
+    mode), ``"main"`` (not while a servo mode runs) or None (nobody: no reply). Dispatch is by
+    ``startsWith`` as in the server, so ``jpFoo_`` is the reader's (it answers nothing useful)."""
+    if not line:
+        return None
+    for pre in READER_PREFIXES:
+        if line.startswith(pre):
+            return "reader"
+    for pre in MAIN_LOOP_PREFIXES:
+        if line.startswith(pre):
+            if pre == "Eef" and line not in _EEF_MAIN:
+                return None
+            return "main"
+    return None
+
+
+#: how many numbers each data-answering command sends back (the rest answer done/nak or nothing)
+_REPLY_FIELDS = {
+    "getJointsPositions": 7, "Eef_pos": 6, "Eef_force": 3, "Eef_moment": 3, "Torques_ext_J": 7, "Torques_m_J": 7,
+    "jpExT": 7, "jpMT": 7, "jpEEfP": 6, "jpJP": 7, "jpEEfFrelEEF": 3,
+    "DcSeCarExT": 7, "DcSeCarMT": 7, "DcSeCarEEfP": 6, "DcSeCarJP": 7, "DcSeCarEEfFrelEEF": 3,
+    "sgVersion": 2, "sgState": 26, "sgCi": 26,
+}
+
+
+def reply_fields(command: str) -> int:
+    """Numbers in the reply to ``command`` (a name: ``jpEEfP`` → 6, the pose; ``jpEEfFrelEEF``
+    → 3, the force); ValueError for a command that answers no numbers."""
+    try:
+        return _REPLY_FIELDS[command]
+    except KeyError:
+        raise ValueError(f"{command!r} answers no numbers (done/nak or no reply)") from None
 
 
 class Ack(enum.Enum):
@@ -287,25 +346,29 @@ def encode_jf(q: Sequence[float]) -> bytes:
     return encode_numbers("jf", _seven(q, "jf joint angles"))
 
 
-_JP_QUERIES = {"external_torques": "jpExT", "measured_torques": "jpMT", "eef_force": "jpEEfP", "joints": "jpJP"}
+_JP_QUERIES = {"external_torques": "jpExT", "measured_torques": "jpMT", "eef_pose": "jpEEfP", "joints": "jpJP",
+               "eef_force": "jpEEfFrelEEF"}
 
 
 def encode_jp_query(q: Sequence[float], reply: str) -> bytes:
     """DirectServo joint target that answers one quantity: ``reply`` ``external_torques``
-    (``jpExT_``, 7 N·m), ``measured_torques`` (``jpMT_``), ``eef_force`` (``jpEEfP_``, 3 N) or
-    ``joints`` (``jpJP_``, 7 rad)."""
+    (``jpExT_``, 7 N·m), ``measured_torques`` (``jpMT_``), ``eef_pose`` (``jpEEfP_``: the
+    end-effector pose, x y z mm, A B C rad, in KST since May 2019), ``joints`` (``jpJP_``, 7 rad)
+    or ``eef_force`` (``jpEEfFrelEEF_``, 3 N in the tool frame)."""
     if reply not in _JP_QUERIES:
         raise ValueError(f"reply must be one of {sorted(_JP_QUERIES)}, got {reply!r}")
     return encode_numbers(_JP_QUERIES[reply], _seven(q, f"{_JP_QUERIES[reply]} joint angles"))
 
 
 _DC_VARIANTS = {None: "DcSeCar", "external_torques": "DcSeCarExT", "measured_torques": "DcSeCarMT",
-                "eef_force": "DcSeCarEEfP", "joints": "DcSeCarJP"}
+                "eef_pose": "DcSeCarEEfP", "joints": "DcSeCarJP", "eef_force": "DcSeCarEEfFrelEEF"}
 
 
 def encode_dc_se_car(frame_mm_rad: Sequence[float], reply: str | None = None) -> bytes:
-    """Cartesian DirectServo target of the flange (x, y, z mm; A, B, C rad) after ``stDcEEf_``:
-    ``DcSeCar_…`` (no reply) or, with ``reply``, a variant answering one quantity."""
+    """Cartesian DirectServo target of the tool frame (x, y, z mm; A, B, C rad; the flange
+    unless a tool is attached) after ``stDcEEf_``: ``DcSeCar_…`` (no reply) or, with ``reply``,
+    a variant answering one quantity (as :func:`encode_jp_query`: ``eef_pose`` is
+    ``DcSeCarEEfP_``, ``eef_force`` ``DcSeCarEEfFrelEEF_``)."""
     if reply not in _DC_VARIANTS:
         raise ValueError(f"reply must be None or one of {sorted(k for k in _DC_VARIANTS if k)}, got {reply!r}")
     vs = _finite(frame_mm_rad, "DcSeCar frame")
@@ -449,10 +512,12 @@ def pose_to_frame(pose) -> list[float]:
 
 # -- line framing -------------------------------------------------------------------------
 class LineReader:
-    """Bytes in, lines out (LF-terminated, ASCII printable), resynchronising.
+    """Bytes in, lines out (ASCII printable), resynchronising.
 
-    ``feed(data)`` appends; ``next_line()`` returns the next complete line as ``str`` (no LF,
-    a trailing CR dropped) or None when none is complete. A line longer than
+    A line ends at LF, at CRLF or at a bare CR, as ``java.util.Scanner.nextLine`` (the KST
+    server's reader) takes them; a CRLF split across two ``feed`` calls is one line end.
+    ``feed(data)`` appends; ``next_line()`` returns the next complete line as ``str`` (no line
+    end) or None when none is complete. A line longer than
     ``max_line`` bytes or with bytes outside printable ASCII raises ProtocolError once and is
     thrown away (an over-long one up to its LF, even if that arrives later); the next good
     line is returned by the following call. ``discarded`` counts bytes thrown away.
@@ -462,6 +527,7 @@ class LineReader:
         self.max_line = int(max_line)
         self._buf = bytearray()
         self._skipping = False
+        self._after_cr = False        # the last line ended in CR: an LF right after belongs to it
         self.discarded = 0
         self.errors = 0
 
@@ -471,6 +537,17 @@ class LineReader:
     def reset(self) -> None:
         self._buf.clear()
         self._skipping = False
+        self._after_cr = False
+
+    @staticmethod
+    def _find_end(buf: bytearray) -> tuple[int, int]:
+        """(index of the first line end, its length 1 or 2), or (-1, 0); a CR as the last byte
+        counts as a line end of length 1 (an LF arriving next is dropped by ``_after_cr``)."""
+        i = buf.find(b"\n")
+        j = buf.find(b"\r", 0, len(buf) if i < 0 else i)
+        if j >= 0:
+            return j, 2 if j + 1 < len(buf) and buf[j + 1] == 0x0A else 1
+        return i, (1 if i >= 0 else 0)
 
     @property
     def buffered(self) -> int:
@@ -478,16 +555,25 @@ class LineReader:
 
     def next_line(self) -> str | None:
         buf = self._buf
-        i = buf.find(b"\n")
+        if self._after_cr and buf:
+            self._after_cr = False
+            if buf[0] == 0x0A:
+                del buf[:1]
+        i, n_end = self._find_end(buf)
         if self._skipping:
             if i < 0:
                 self.discarded += len(buf)
                 buf.clear()
                 return None
-            self.discarded += i + 1
-            del buf[:i + 1]
+            self.discarded += i + n_end
+            self._after_cr = n_end == 1 and buf[i] == 0x0D
+            del buf[:i + n_end]
             self._skipping = False
-            i = buf.find(b"\n")
+            if self._after_cr and buf:
+                self._after_cr = False
+                if buf[0] == 0x0A:
+                    del buf[:1]
+            i, n_end = self._find_end(buf)
         if i < 0:
             if len(buf) >= self.max_line:
                 n = len(buf)
@@ -498,13 +584,12 @@ class LineReader:
                 raise ProtocolError(f"Sunrise line longer than {self.max_line} bytes ({n} without a LF); skipped")
             return None
         raw = bytes(buf[:i])
-        del buf[:i + 1]
+        self._after_cr = n_end == 1 and buf[i] == 0x0D
+        del buf[:i + n_end]
         if len(raw) + 1 > self.max_line:
             self.discarded += len(raw) + 1
             self.errors += 1
             raise ProtocolError(f"Sunrise line longer than {self.max_line} bytes ({len(raw) + 1}); skipped")
-        if raw.endswith(b"\r"):
-            raw = raw[:-1]
         if any(b < 0x20 or b > 0x7E for b in raw):
             self.discarded += len(raw) + 1
             self.errors += 1

@@ -41,7 +41,7 @@ def test_kst_commands_are_the_server_strings():
     assert sp.encode_jp_query([0.0] * 7, "joints").startswith(b"jpJP_")
     assert sp.encode_dc_se_car([400, 0, 300, math.pi, 0, math.pi]) == \
         b"DcSeCar_400.0_0.0_300.0_3.141592653589793_0.0_3.141592653589793_\n"
-    assert sp.encode_dc_se_car([1, 2, 3, 0, 0, 0], "eef_force").startswith(b"DcSeCarEEfP_1.0_")
+    assert sp.encode_dc_se_car([1, 2, 3, 0, 0, 0], "eef_pose").startswith(b"DcSeCarEEfP_1.0_")
     assert sp.encode_j_rel_vel(0.25) == b"jRelVel_0.25_\n"
     assert sp.encode_tcp([0, 0, 0.117]) == b"sgTcp_0.0_0.0_117.0_\n"
     line = sp.encode_ci([450, 300, 250, 0, 0, math.pi], [300] * 3 + [20] * 3, [1.0] * 6)
