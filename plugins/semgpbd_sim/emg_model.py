@@ -44,6 +44,8 @@ from scipy.special import ndtri
 
 from semgpbd.checks import check_finite
 
+from semgpbd_sim.emg_conditions import EmgConditions, make_conditions
+
 __all__ = [
     "A_EXT", "A_FLEX", "N_CHANNELS", "Muscle", "FOREARM_MUSCLES", "MotorUnitPool", "drives",
     "hermite_rodriguez_muap", "ForearmEmgModel",
@@ -226,9 +228,10 @@ class ForearmEmgModel:
     channels: int = N_CHANNELS
 
     def __init__(self, *, seed: int = 0, sample_rate: float = 1000.0, electrode_shift_deg: float = 0.0,
-                 gain: float = 1.0, mains_hz: float = 50.0, mains_uv: float = 5.0, noise_uv: float = 2.0,
-                 muscles: Sequence[Muscle] = FOREARM_MUSCLES, depth_classes: int = 3,
-                 a_ext: float = A_EXT, a_flex: float = A_FLEX, record_spikes: bool = False) -> None:
+                 gain: float = 1.0, mains_hz: float = 50.0, mains_uv: float | None = None,
+                 noise_uv: float | None = None, muscles: Sequence[Muscle] = FOREARM_MUSCLES,
+                 depth_classes: int = 3, a_ext: float = A_EXT, a_flex: float = A_FLEX,
+                 record_spikes: bool = False, conditions: EmgConditions | None = None) -> None:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
         fs = check_finite("sample_rate", sample_rate, 100.0, 10000.0)
@@ -237,8 +240,15 @@ class ForearmEmgModel:
             raise ValueError(f"gain must be a finite number in (0, 1000], got {gain!r}")
         if check_finite("mains_hz", mains_hz) not in (50.0, 60.0):
             raise ValueError(f"mains_hz must be 50 or 60, got {mains_hz!r}")
+        if conditions is None:
+            conditions = EmgConditions()
+        if not isinstance(conditions, EmgConditions):
+            raise ValueError(f"conditions must be an EmgConditions, got {conditions!r}")
+        mains_uv = conditions.mains_uv if mains_uv is None else mains_uv
+        noise_uv = conditions.noise_uv if noise_uv is None else noise_uv
         check_finite("mains_uv", mains_uv, 0.0, 1000.0)
         check_finite("noise_uv", noise_uv, 0.0, 1000.0)
+        self.conditions = conditions
         check_finite("a_ext", a_ext, 0.0, 1.0)
         check_finite("a_flex", a_flex, 0.0, 1.0)
         if int(depth_classes) != depth_classes or not 1 <= depth_classes <= 16:
@@ -349,7 +359,8 @@ class ForearmEmgModel:
         self._mains_amp = self.mains_uv * 1e-6 * rng.uniform(0.5, 1.5, n)
         common = rng.uniform(0, 2 * np.pi)
         self._mains_phase = common + rng.normal(0.0, 0.3, n)
-        self._harm = np.array([[0.15, 0.07]]) * rng.uniform(0.5, 1.5, (n, 2))  # 3rd, 5th
+        h3 = self.conditions.mains_harmonics
+        self._harm = np.array([[h3, h3 * 0.07 / 0.15]]) * rng.uniform(0.5, 1.5, (n, 2))  # 3rd, 5th
         self._harm_phase = rng.uniform(0, 2 * np.pi, (n, 2))
         # slow drift of the residual (posture, cable movement): two slow sinusoids
         self._drift_f = np.array([rng.uniform(0.02, 0.06), rng.uniform(0.1, 0.3)])

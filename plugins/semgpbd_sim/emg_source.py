@@ -23,6 +23,7 @@ from semgpbd.drivers.emg import EmgChunk, EmgSource
 from semgpbd.emg.protocol import CalibrationProtocol
 from semgpbd.errors import DeviceTimeoutError
 
+from semgpbd_sim.emg_conditions import OPTION_SPECS, SEVERITIES, EmgConditions, make_conditions
 from semgpbd_sim.emg_model import N_CHANNELS, ForearmEmgModel
 from semgpbd_sim.subject import SCRIPT_NAMES, SubjectScript, calibration_script, make_script
 
@@ -48,7 +49,20 @@ class SimEmgSource(EmgSource):
 
     def __init__(self, *, sample_rate: float = 1000.0, chunk_size: int = 10, script: str = "idle",
                  realtime: bool = False, seed: int = 0, electrode_shift_deg: float = 0.0,
-                 gain: float = 1.0, mains_hz: float = 50.0, clock: Clock | None = None) -> None:
+                 gain: float = 1.0, mains_hz: float = 50.0, conditions: str = "typical",
+                 motion_uv_per_m_s2: float | None = None, cable_uv: float | None = None,
+                 cable_events_per_min: float | None = None, motion_band_hz: float | None = None,
+                 dc_offset_uv: float | None = None, wander_uv: float | None = None,
+                 wander_hz: float | None = None, sweat_gain_pct: float | None = None,
+                 sweat_tau_min: float | None = None, shift_mm: float | None = None,
+                 shift_time_min: float | None = None, fatigue_mdf_pct_per_s: float | None = None,
+                 fatigue_rms_pct_per_s: float | None = None, fatigue_recovery_s: float | None = None,
+                 sparse_units_per_channel: int | None = None, cv_spread_m_s: float | None = None,
+                 crosstalk_depth_mm: float | None = None, mains_uv: float | None = None,
+                 mains_harmonics: float | None = None, noise_uv: float | None = None,
+                 full_scale_mv: float | None = None, adc_bits: int | None = None,
+                 packet_loss_pct: float | None = None, loss_burst_packets: float | None = None,
+                 clock: Clock | None = None) -> None:
         if not isinstance(realtime, bool):
             raise ValueError(f"realtime must be true or false, got {realtime!r}")
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) \
@@ -64,6 +78,12 @@ class SimEmgSource(EmgSource):
             raise ValueError(f"gain must be a finite number in (0, 1000], got {gain!r}")
         if self._model_options["mains_hz"] not in (50.0, 60.0):
             raise ValueError(f"mains_hz must be 50 or 60, got {mains_hz!r}")
+        if not isinstance(conditions, str):
+            raise ValueError(f"conditions must be one of {', '.join(SEVERITIES)}, got {conditions!r}")
+        args = dict(locals())
+        given = {k: v for k, v in args.items() if k in OPTION_SPECS and v is not None}
+        self._conditions = make_conditions(conditions, **given)
+        self._model_options["conditions"] = self._conditions
         self._script = self._resolve_script(script)
         if clock is None:
             clock = MonotonicClock() if realtime else SimClock()
@@ -101,7 +121,7 @@ class SimEmgSource(EmgSource):
     @property
     def full_scale_v(self) -> float:
         """ADC range (V); samples beyond it are clipped to it."""
-        return FULL_SCALE_V
+        return self._conditions.full_scale_mv * 1e-3
 
     @property
     def chunk_size(self) -> int:
@@ -126,6 +146,11 @@ class SimEmgSource(EmgSource):
     def drive(self) -> tuple[float, float] | None:
         """The live ``(closure, cc)`` set by :meth:`set_drive`, or None while the script rules."""
         return self._override
+
+    @property
+    def conditions(self) -> EmgConditions:
+        """The recording conditions (see :mod:`semgpbd_sim.emg_conditions`)."""
+        return self._conditions
 
     @property
     def model(self) -> ForearmEmgModel | None:
@@ -205,7 +230,8 @@ class SimEmgSource(EmgSource):
             closure, cc = self._script.trajectory((k - self._script_origin) / self._fs)
         assert self._model is not None
         data = self._model.generate(closure, cc)
-        np.clip(data, -FULL_SCALE_V, FULL_SCALE_V, out=data)
+        fs_v = self._conditions.full_scale_mv * 1e-3
+        np.clip(data, -fs_v, fs_v, out=data)
         self._seq = seq + n
         return EmgChunk(t=t, sequence=seq, data=data)
 
