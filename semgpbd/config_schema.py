@@ -148,14 +148,14 @@ KEYS: tuple[Key, ...] = (
     Key("devices.*.kind", "str", "", None, None, "device kind of a role not named after its kind"),
     Key("devices.*.options", "table", "", None, None, "backend options, checked against the "
         "backend's constructor (type, name, required) before the device opens"),
-    # the simulated armband of the embedded default ([devices.emg.options], backend "sim")
-    Key("devices.*.options.sample_rate", "float", "Hz", 0, 20000, "EMG sample rate of a backend "
+    # EMG options of the embedded default's sim armband (other backends' options: their constructor)
+    Key("devices.emg.options.sample_rate", "float", "Hz", 0, 20000, "EMG sample rate of a backend "
         "that takes one (the sim armband)", lo_open=True),
-    Key("devices.*.options.chunk_size", "int", "samples", 1, 100000, "samples per read(), like an "
+    Key("devices.emg.options.chunk_size", "int", "samples", 1, 100000, "samples per read(), like an "
         "armband's packets (sim armband)"),
-    Key("devices.*.options.script", "str", "", None, None, "what the sim armband's scripted "
+    Key("devices.emg.options.script", "str", "", None, None, "what the sim armband's scripted "
         "subject does: idle, calibration, fig2"),
-    Key("devices.*.options.realtime", "bool", "", None, None, "sim armband: pace reads to the wall "
+    Key("devices.emg.options.realtime", "bool", "", None, None, "sim armband: pace reads to the wall "
         "clock (true) or run as fast as possible"),
 )
 
