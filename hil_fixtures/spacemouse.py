@@ -3,9 +3,11 @@
 There is no HID transport to serve (``/dev/uhid`` is absent here and needs root), so the
 emulator feeds the backend's report-source seam: :attr:`SpaceMouseEmulator.source` is a
 :class:`~semgpbd_hid.report_source.ReportSource` to give ``SpaceMouse(source=...)``. Reports
-are the device's own bytes (:mod:`semgpbd_hid.spacemouse_protocol`, protocols.md §7):
+are the device's own bytes (:mod:`semgpbd_hid.spacemouse_protocol`, docs/protocols/spacemouse.md):
 
-- ``layout="13"`` (SpaceMouse Wireless): one 13-byte report 1 with all six axes per period;
+- ``layout="13"`` (SpaceMouse Wireless): one 13-byte report 1 with all six axes per period
+  (``stray_report2=True`` adds a 7-byte report 2 that is not rotation: the backend must
+  ignore it, knowing the model from its vendor/product ID);
   ``layout="7"`` (SpaceNavigator / Compact / Pro): a 7-byte report 1 (translation) then a
   7-byte report 2 (rotation) per period.
 - While the cap is deflected it reports every ``1/rate_hz`` s on the emulator's clock, with
@@ -104,7 +106,8 @@ class SpaceMouseEmulator:
 
     def __init__(self, *, layout: str = "13", rate_hz: float = 125.0, noise_counts: float = 1.0,
                  seed: int = 0, button_report_length: int = 3, clock: Clock | None = None,
-                 product_id: int | None = None) -> None:
+                 product_id: int | None = None, vendor_id: int | None = None,
+                 stray_report2: bool = False) -> None:
         if layout not in ("13", "7"):
             raise ValueError(f"layout must be '13' (six-axis report 1) or '7' (split reports 1/2), got {layout!r}")
         if not 1.0 <= float(rate_hz) <= 1000.0:
@@ -119,7 +122,20 @@ class SpaceMouseEmulator:
         self.faults = FaultPlan(FAULTS, _REPORT)
         self.errors: list[BaseException] = []
         pid = product_id if product_id is not None else (0xC62E if layout == "13" else 0xC626)
-        vid = sp.VENDOR_3DCONNEXION if layout == "13" else sp.VENDOR_LOGITECH
+        if vendor_id is not None:
+            vid = vendor_id
+        elif product_id is not None and (sp.VENDOR_3DCONNEXION, product_id) in sp.DEVICE_LAYOUTS:
+            vid = sp.VENDOR_3DCONNEXION
+        else:
+            vid = sp.VENDOR_3DCONNEXION if layout == "13" else sp.VENDOR_LOGITECH
+        known = sp.layout_of(vid, pid)
+        if known is not None and known != layout:
+            raise ValueError(f"{sp.KNOWN_DEVICES[(vid, pid)]} ({vid:04x}:{pid:04x}) uses the "
+                             f"{known}-byte layout, not {layout!r}")
+        #: a six-axis device that also sends a 7-byte report 2 (not rotation: it must be ignored)
+        self.stray_report2 = bool(stray_report2)
+        if self.stray_report2 and layout != "13":
+            raise ValueError("stray_report2 is for the six-axis layout '13' (on '7' report 2 is rotation)")
         self.identity = {"vendor_id": vid, "product_id": pid,
                          "product": sp.KNOWN_DEVICES.get((vid, pid), "SpaceMouse") + " (emulated)",
                          "serial": f"EMU-{seed:04d}"}
@@ -243,6 +259,8 @@ class SpaceMouseEmulator:
 
     def _axis_reports(self, counts: Sequence[int]) -> list[bytes]:
         if self.layout == "13":
+            if self.stray_report2:  # [verify] content: anything but rotation; here a fixed pattern
+                return [sp.encode_axes13(counts[:3], counts[3:]), sp.encode_rotation7((300, -300, 300))]
             return [sp.encode_axes13(counts[:3], counts[3:])]
         return [sp.encode_translation7(counts[:3]), sp.encode_rotation7(counts[3:])]
 

@@ -1,7 +1,7 @@
 """``teleop/spacemouse``: a 3Dconnexion SpaceMouse over HID (hidapi), seed 000 §III-A1.
 
 Reports (13-byte six-axis report 1, or the split 7-byte reports 1 and 2, and report 3 for the
-buttons) are decoded by :mod:`semgpbd_hid.spacemouse_protocol` (wire facts: protocols.md §7);
+buttons) are decoded by :mod:`semgpbd_hid.spacemouse_protocol` (wire facts: docs/protocols/spacemouse.md);
 they come from a :class:`~semgpbd_hid.report_source.ReportSource`: the real device through
 ``hid.device`` by default, or any source given as ``source=`` (the
 :class:`~semgpbd_hid.report_source.FeedableReportSource` tests and lab scripts push reports
@@ -97,12 +97,13 @@ class SpaceMouse(TeleopInput):
         self._source = source
         self._threaded = threaded
         self._state = sp.ReportState()
+        self._layout: str | None = None
         self._state_lock = threading.Lock()
         self._last_axis_t: float | None = None
         self._link_error: str | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
-        self._counts = {"reports": 0, "malformed": 0, "stale": 0, "disconnects": 0}
+        self._counts = {"reports": 0, "malformed": 0, "ignored": 0, "stale": 0, "disconnects": 0}
         self._stale_now = False
         self._last_error: str | None = None
 
@@ -121,6 +122,12 @@ class SpaceMouse(TeleopInput):
     # lifecycle -------------------------------------------------------------------------
     def _open(self) -> None:
         self._source.open()
+        try:
+            ident = self._source.describe()
+        except Exception:  # noqa: BLE001 - a source that cannot describe itself: decode both layouts
+            ident = {}
+        #: the report layout of this model (None: unknown model, both layouts decoded)
+        self._layout = sp.layout_of(ident.get("vendor_id"), ident.get("product_id"))
         with self._state_lock:
             self._state.reset()
             self._last_axis_t = None
@@ -142,7 +149,7 @@ class SpaceMouse(TeleopInput):
     def _take(self, report: bytes) -> None:
         """Decode and apply one report (holding no lock: takes ``_state_lock``)."""
         try:
-            decoded = sp.decode_report(report)
+            decoded = sp.decode_report(report, self._layout)
         except ProtocolError as exc:
             with self._state_lock:
                 self._counts["malformed"] += 1
@@ -152,6 +159,9 @@ class SpaceMouse(TeleopInput):
         now = self.clock.now()
         with self._state_lock:
             self._counts["reports"] += 1
+            if isinstance(decoded, sp.IgnoredReport):
+                self._counts["ignored"] += 1
+                return
             self._state.apply(decoded)
             if isinstance(decoded, sp.AxisReport):
                 self._last_axis_t = now
@@ -226,7 +236,8 @@ class SpaceMouse(TeleopInput):
         with self._state_lock:
             return {**self._counts, "axis_reports": self._state.axis_reports,
                     "button_reports": self._state.button_reports, "link_error": self._link_error,
-                    "last_error": self._last_error, "threaded": self._threaded}
+                    "last_error": self._last_error, "threaded": self._threaded,
+                    "layout": self._layout}
 
     def _info(self) -> DeviceInfo:
         d = self._source.describe()

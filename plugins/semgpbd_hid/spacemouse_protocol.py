@@ -1,7 +1,7 @@
 """3Dconnexion SpaceMouse HID reports, pure decode/encode and axis mapping (no I/O).
 
-Wire facts (protocols.md §7; JakubAndrysek/PySpaceMouse ``pyspacemouse/devices.toml``
-HEAD 284caf6 and ``pyspacemouse/devices.py``):
+Wire facts (docs/protocols/spacemouse.md; JakubAndrysek/PySpaceMouse
+``pyspacemouse/devices.toml`` and ``pyspacemouse/devices.py``):
 
 - Device IDs: vendor 0x256F (3Dconnexion) products 0xC62E (SpaceMouse Wireless), 0xC63A
   (SpaceMouse Wireless, "new"), 0xC652 (Universal Receiver); older devices use the Logitech
@@ -20,6 +20,9 @@ HEAD 284caf6 and ``pyspacemouse/devices.py``):
                       (button 0 = left, 1 = right)
   ==========  ======  ===================================================================
 
+  On a six-axis device (layout "13": SpaceMouse Wireless, Pro Wireless, Enterprise, the
+  Universal Receiver) a report 2 is not rotation and is ignored; the backend learns the
+  layout from the device's vendor/product ID (:data:`DEVICE_LAYOUTS`).
   Any other ID, or another length for IDs 1/2, is a :class:`ProtocolError`. [verify] a
   SpaceMouse Wireless may also send other report IDs (battery); they are counted as
   malformed by the backend and skipped, never fatal.
@@ -58,21 +61,44 @@ from semgpbd.errors import ProtocolError
 __all__ = [
     "VENDOR_3DCONNEXION", "VENDOR_LOGITECH", "KNOWN_DEVICES", "REPORT_TRANSLATION", "REPORT_ROTATION",
     "REPORT_BUTTONS", "FULL_SCALE", "DEFAULT_DEADBAND", "DEFAULT_AXES", "DEVICE_AXES", "AxisReport",
-    "ButtonReport", "Report", "decode_report", "encode_axes13", "encode_translation7",
+    "ButtonReport", "IgnoredReport", "Report", "decode_report", "DEVICE_LAYOUTS", "layout_of",
+    "LAYOUT_SIX_AXIS", "LAYOUT_SPLIT", "encode_axes13", "encode_translation7",
     "encode_rotation7", "encode_buttons", "AxisMapping", "ReportState",
 ]
 
 VENDOR_3DCONNEXION = 0x256F
 VENDOR_LOGITECH = 0x046D
-#: (vendor, product) -> name (protocols.md §7; pyspacemouse devices.toml)
-KNOWN_DEVICES: dict[tuple[int, int], str] = {
-    (VENDOR_3DCONNEXION, 0xC62E): "SpaceMouse Wireless",
-    (VENDOR_3DCONNEXION, 0xC63A): "SpaceMouse Wireless (new)",
-    (VENDOR_3DCONNEXION, 0xC652): "3Dconnexion Universal Receiver",
-    (VENDOR_LOGITECH, 0xC626): "SpaceNavigator",
+#: report layouts: "13" = all six axes in a 13-byte report 1 (a report 2 from such a device
+#: is not rotation and is ignored); "7" = split reports 1 (translation) / 2 (rotation)
+LAYOUT_SIX_AXIS, LAYOUT_SPLIT = "13", "7"
+#: (vendor, product) -> (name, report layout). From pyspacemouse ``devices.toml``: a device
+#: whose six axis mappings all read channel 1 is "13", one whose rotations read channel 2 is
+#: "7" (docs/protocols/spacemouse.md).
+DEVICE_LAYOUTS: dict[tuple[int, int], tuple[str, str]] = {
+    (VENDOR_3DCONNEXION, 0xC62E): ("SpaceMouse Wireless", LAYOUT_SIX_AXIS),
+    (VENDOR_3DCONNEXION, 0xC63A): ("SpaceMouse Wireless (new)", LAYOUT_SIX_AXIS),
+    (VENDOR_3DCONNEXION, 0xC652): ("3Dconnexion Universal Receiver", LAYOUT_SIX_AXIS),
+    (VENDOR_3DCONNEXION, 0xC632): ("SpaceMouse Pro Wireless", LAYOUT_SIX_AXIS),
+    (VENDOR_3DCONNEXION, 0xC638): ("SpaceMouse Pro Wireless (Bluetooth)", LAYOUT_SIX_AXIS),
+    (VENDOR_3DCONNEXION, 0xC633): ("SpaceMouse Enterprise", LAYOUT_SIX_AXIS),
+    (VENDOR_3DCONNEXION, 0xC635): ("SpaceMouse Compact", LAYOUT_SPLIT),
+    (VENDOR_3DCONNEXION, 0xC641): ("SpaceMouse (USB)", LAYOUT_SPLIT),
+    (VENDOR_LOGITECH, 0xC626): ("SpaceNavigator", LAYOUT_SPLIT),
+    (VENDOR_LOGITECH, 0xC627): ("SpaceExplorer", LAYOUT_SPLIT),
+    (VENDOR_LOGITECH, 0xC62B): ("SpaceMouse Pro", LAYOUT_SPLIT),
+    (VENDOR_LOGITECH, 0xC625): ("SpacePilot", LAYOUT_SPLIT),
+    (VENDOR_LOGITECH, 0xC629): ("SpacePilot Pro", LAYOUT_SPLIT),
 }
+#: (vendor, product) -> name, every device found automatically
+KNOWN_DEVICES: dict[tuple[int, int], str] = {k: name for k, (name, _) in DEVICE_LAYOUTS.items()}
+
+
+def layout_of(vendor_id: int | None, product_id: int | None) -> str | None:
+    """The report layout of a known device, or None (unknown: both layouts are decoded)."""
+    entry = DEVICE_LAYOUTS.get((vendor_id, product_id))  # type: ignore[arg-type]
+    return entry[1] if entry else None
 REPORT_TRANSLATION, REPORT_ROTATION, REPORT_BUTTONS = 1, 2, 3
-#: counts at full deflection (protocols.md §7: "range about ±350")
+#: counts at full deflection (docs/protocols/spacemouse.md: "range about ±350")
 FULL_SCALE = 350.0
 DEFAULT_DEADBAND = 0.05
 DEVICE_AXES = ("x", "y", "z", "rx", "ry", "rz")
@@ -97,14 +123,29 @@ class ButtonReport:
     buttons: frozenset[int]
 
 
-Report = AxisReport | ButtonReport
+@dataclass(frozen=True)
+class IgnoredReport:
+    """A well-formed report that carries no axes or buttons for this device's layout (a
+    report 2 from a six-axis device)."""
+
+    report_id: int
+    reason: str
 
 
-def decode_report(data: bytes | bytearray | Sequence[int]) -> Report:
-    """One HID input report (report ID first, as hidapi returns it) → AxisReport/ButtonReport.
+Report = AxisReport | ButtonReport | IgnoredReport
 
-    Raises ProtocolError for an empty report, an unknown report ID or a wrong length.
+
+def decode_report(data: bytes | bytearray | Sequence[int], layout: str | None = None) -> Report:
+    """One HID input report (report ID first, as hidapi returns it) → AxisReport/ButtonReport
+    (or IgnoredReport).
+
+    ``layout`` (:func:`layout_of` the device): with ``"13"`` a report 2 is not rotation (the
+    six-axis devices carry all axes in report 1) and comes back as :class:`IgnoredReport`;
+    None decodes both layouts. Raises ProtocolError for an empty report, an unknown report
+    ID or a wrong length.
     """
+    if layout not in (None, LAYOUT_SIX_AXIS, LAYOUT_SPLIT):
+        raise ValueError(f"layout must be '13', '7' or None, got {layout!r}")
     try:
         raw = bytes(data)
     except (TypeError, ValueError) as exc:
@@ -119,6 +160,8 @@ def decode_report(data: bytes | bytearray | Sequence[int]) -> Report:
             return AxisReport(_I16.unpack_from(raw, 1), None)
         raise ProtocolError(f"SpaceMouse report 1 must be 13 bytes (six axes) or 7 (translation), got {n}")
     if rid == REPORT_ROTATION:
+        if layout == LAYOUT_SIX_AXIS:
+            return IgnoredReport(rid, "report 2 of a six-axis device (its axes are all in report 1)")
         if n == 7:
             return AxisReport(None, _I16.unpack_from(raw, 1))
         raise ProtocolError(f"SpaceMouse report 2 (rotation) must be 7 bytes, got {n}")
@@ -245,8 +288,12 @@ class ReportState:
         self.buttons: frozenset[int] = frozenset()
         self.axis_reports = 0
         self.button_reports = 0
+        self.ignored_reports = 0
 
     def apply(self, report: Report) -> bool:
+        if isinstance(report, IgnoredReport):
+            self.ignored_reports += 1
+            return False
         if isinstance(report, ButtonReport):
             self.button_reports += 1
             changed = report.buttons != self.buttons
