@@ -1,11 +1,29 @@
 """Emulator of a KUKA Sunrise server (KST style + semgpbd extensions) on a loopback TCP port,
 backed by the pybullet iiwa of :mod:`semgpbd_sim`, run in wall-clock real time.
 
-It speaks :mod:`semgpbd_kuka.sunrise_protocol` (protocols.md §4(a)): ASCII lines, ``_``-
+It speaks :mod:`semgpbd_kuka.sunrise_protocol` with the reply and thread rules of the KST 1.7
+LTS server (docs/protocols/kuka-sunrise.md): ASCII lines ended by LF, CR or CRLF, ``_``-
 separated numbers in Java ``Double.toString`` form, ``done``/``nak``/``interrupted`` acks,
-PTP acked twice, no reply to ``jf_``/``DcSeCar_``/``end``/unknown commands, KST state
-queries unanswered while a servo mode (joint/Cartesian DirectServo, the impedance servo,
-gravity compensation) runs. One client at a time: a second connection is closed at once (the
+PTP acked twice, no reply to ``jf_``/``DcSeCar_``/``end``/unknown commands. The commands of
+KST's socket-reader thread (``jf_``, ``end``, ``jp*``, ``vel*``, ``cArtixanPosition*``,
+``stopDirectServoJoints``, ``DcSe*``, ``getJointsPositions``, ``blueOn``/``blueOff``,
+``pin*on``/``off``, ``getPin*``) and the ``sg`` extensions are answered in every mode; those of
+its main loop (``TFtrans_``, ``startDirectServoJoints``, ``stDcEEf_``, ``handGuiding``,
+``doPTP*``, ``jRelVel_``, ``Torques_*``, ``Eef_*``, ``startSmartImpedneceJoints``) are not
+answered while the main loop is busy: in a servo mode (joint/Cartesian DirectServo, the
+impedance servo, gravity compensation), a PTP or a ``handGuiding`` session (counted in
+``main_loop_unanswered``). ``stopDirectServoJoints`` ends every servo mode (joint, Cartesian,
+the impedance servo, gravity compensation) and answers ``done``. ``jpEEfP_``/``DcSeCarEEfP_``
+answer the 6-value pose of the tool frame, ``jpEEfFrelEEF_``/``DcSeCarEEfFrelEEF_`` and
+``Eef_force`` the force in the tool frame; ``legacy_eefp_force=True`` makes ``EEfP`` answer
+the 3-value force as KST servers before May 2019 did. The flange I/O (``blueOn``, ``pin1on`` …
+``done``; ``getPin*`` ``1`` and an empty line, the flangeless build) and ``cArtixanPosition*``
+(``done``) are answered; ``TFtrans_x_y_z_a_b_c_`` attaches a translational tool (``done``;
+``nak`` for a rotation, which the emulator does not model, or not six numbers). KST commands the
+emulator does not model (``doPTPinCS*``, ``startSmartImpedneceJoints``, ``velJDC*`` …) answer
+``nak`` (``unsupported_commands``). The tool frame (``TFtrans_`` or ``sgTcp_``, the flange until
+then) is the frame of ``Eef_pos``, the ``DcSeCar`` targets and the end-effector replies, as
+KST's default motion frame. One client at a time: a second connection is closed at once (the
 KST server would leave it unaccepted); when the client leaves the arm holds position and the
 emulator accepts the next one (the KST server ends instead). ``accept_timeout_s=60`` makes it
 stop listening when nobody connected in time, like KST.
@@ -79,7 +97,17 @@ _KP = np.array([600.0, 600.0, 400.0, 400.0, 100.0, 50.0, 30.0])    # joint PD (N
 _KD = np.array([40.0, 40.0, 25.0, 25.0, 5.0, 3.0, 2.0])            # (N·m·s/rad)
 _STIFF_HOLD = (5000.0, 5000.0, 5000.0, 300.0, 300.0, 300.0)
 _KST_QUERIES = ("getJointsPositions", "Eef_pos", "Eef_force", "Eef_moment", "Torques_ext_J", "Torques_m_J")
-_SERVO_MODES = ("ci", "gc", "joint_servo", "cart_servo", "hand_guiding")
+#: modes in which KST's main loop is busy (a servo loop, a blocking PTP or hand-guiding session)
+_MAIN_BUSY = ("ci", "gc", "joint_servo", "cart_servo", "hand_guiding", "ptp")
+#: modes stopDirectServoJoints ends (every servo flag of the server)
+_SERVO_MODES = ("ci", "gc", "joint_servo", "cart_servo")
+_FLANGE_OUT = ("blueOn", "blueOff", "pin1on", "pin1off", "pin2on", "pin2off", "pin11on", "pin11off",
+               "pin12on", "pin12off")
+_FLANGE_IN = ("getPin3", "getPin4", "getPin10", "getPin13", "getPin16")
+#: what a servo-mode query answers (KST 1.7: EEfP the pose, EEfFrelEEF the force)
+_SERVO_QUERY = {"jpExT": "Torques_ext_J", "jpMT": "Torques_m_J", "jpEEfP": "Eef_pos", "jpJP": "getJointsPositions",
+                "jpEEfFrelEEF": "Eef_force", "DcSeCarExT": "Torques_ext_J", "DcSeCarMT": "Torques_m_J",
+                "DcSeCarEEfP": "Eef_pos", "DcSeCarJP": "getJointsPositions", "DcSeCarEEfFrelEEF": "Eef_force"}
 _SEQ = itertools.count(1)
 
 
@@ -107,6 +135,7 @@ class KukaSunriseEmulator(TcpEmulator[SunriseEvent]):
     def __init__(self, *, port: int = 0, scene: str = "none", model: str = "iiwa", world: str | None = None,
                  start_q=None, apparent_mass=_DEFAULT_MASS, accept_timeout_s: float | None = None,
                  max_lag_s: float = 0.005, hand_guiding_s: float | None = None, build_timeout_s: float = 60.0,
+                 legacy_eefp_force: bool = False,
                  on_event: Callable[[SunriseEvent], None] | None = None) -> None:
         if scene not in ("none", "wiring"):
             raise ValueError(f"scene must be 'none' or 'wiring', got {scene!r}")
@@ -120,6 +149,11 @@ class KukaSunriseEmulator(TcpEmulator[SunriseEvent]):
         self.max_lag_s = float(max_lag_s)
         self.hand_guiding_s = hand_guiding_s
         self.build_timeout_s = build_timeout_s
+        #: jpEEfP_/DcSeCarEEfP_ answer the 3-value force (KST before May 2019), not the pose
+        self.legacy_eefp_force = bool(legacy_eefp_force)
+        self.main_loop_unanswered = 0
+        self.unsupported_commands = 0
+        self._eef_target: tuple[float, ...] | None = None     # cArtixanPosition_
         self._reader = sp.LineReader()
         self._out: list[tuple[float, bytes]] = []
         self._calls: list[tuple[Callable[[], Any], dict, threading.Event]] = []
@@ -460,10 +494,36 @@ class KukaSunriseEmulator(TcpEmulator[SunriseEvent]):
 
     def _execute(self, name: str, line: str, *, interrupted: bool) -> tuple[tuple[float, ...], list[bytes]]:
         done = [b"done\n"]
+        thread = sp.kst_thread(line)
+        if thread is None:
+            self.unknown_commands += 1
+            return (), []                           # unknown commands get no reply
+        if thread == "main" and self.mode in _MAIN_BUSY:
+            self.main_loop_unanswered += 1          # KST's main loop runs the servo: nobody answers
+            return (), []
         if name in _KST_QUERIES:
-            if self.mode in _SERVO_MODES:
-                return (), []                       # not answered while a servo mode runs
             return (), [self._kst_query(name)]
+        if name in _FLANGE_OUT:
+            return (), done                         # the flangeless build: nothing to switch
+        if name in _FLANGE_IN:
+            return (), [b"1\n\n"]                   # '1' and an empty line, as KST's flangeless build
+        if name.startswith("cArtixanPosition"):
+            try:
+                self._eef_target = self._numbers(line, 6)
+            except ProtocolError:
+                pass                                # KST acks it whatever it parsed
+            return self._eef_target or (), done
+        if name == "TFtrans":
+            v = self._numbers(line, 6)
+            if any(abs(a) > 1e-9 for a in v[3:]):
+                raise _Refuse("the emulator models a translational tool only (A, B, C must be 0)")
+            off = np.array(v[:3]) / 1000.0
+            if not np.linalg.norm(off) <= 1.0:
+                raise _Refuse("tool farther than 1 m from the flange")
+            self.arm.set_tcp_offset(off)
+            if self.mode == "idle":
+                self._hold()
+            return v, done
         if name == "sgVersion":
             return (), [f"{sp.EXTENSION_VERSION}_{sp.DOF}_\n".encode()]
         if name == "sgState":
@@ -518,23 +578,20 @@ class KukaSunriseEmulator(TcpEmulator[SunriseEvent]):
                 raise _Refuse("jRelVel outside (0, 1]")
             self._jrelvel = v[0]
             return v, done
-        if name in ("jp", "jf", "jpExT", "jpMT", "jpEEfP", "jpJP"):
+        if name in ("jp", "jf", "jpExT", "jpMT", "jpEEfP", "jpJP", "jpEEfFrelEEF"):
             v = self._numbers(line, 7)
             q = self._check_joints(v)
             if self.mode == "joint_servo":
                 self._joint_goal = q
             else:
                 self._jpos = q
-            reply = {"jp": done, "jf": [], "jpExT": None, "jpMT": None, "jpEEfP": None, "jpJP": None}[name]
-            if reply is None:
-                reply = [self._kst_query({"jpExT": "Torques_ext_J", "jpMT": "Torques_m_J", "jpEEfP": "Eef_force",
-                                          "jpJP": "getJointsPositions"}[name])]
+            reply = done if name == "jp" else [] if name == "jf" else [self._servo_query(name)]
             return v, reply
         if name == "startDirectServoJoints":
             self._enter_joint_mode("joint_servo")
             return (), done
         if name == "stopDirectServoJoints":
-            if self.mode == "joint_servo":
+            if self.mode in _SERVO_MODES:           # ends every servo mode, joint or Cartesian
                 self._hold()
             return (), done
         if name == "doPTPinJS":
@@ -548,19 +605,12 @@ class KukaSunriseEmulator(TcpEmulator[SunriseEvent]):
             self._gains = (np.array(_STIFF_HOLD), np.full(6, 1.0))
             self.mode = "cart_servo"
             return (), done
-        if name in ("DcSeCar", "DcSeCarExT", "DcSeCarMT", "DcSeCarEEfP", "DcSeCarJP"):
+        if name in ("DcSeCar", "DcSeCarExT", "DcSeCarMT", "DcSeCarEEfP", "DcSeCarJP", "DcSeCarEEfFrelEEF"):
             v = self._numbers(line, 6)
-            if self.mode == "cart_servo":
-                fl = sp.frame_to_pose(v)
-                r = _rot(fl.orientation)
-                from semgpbd.drivers.arm import Pose
-
-                tcp = Pose(fl.position + r @ self.arm.tcp_offset, fl.orientation)
+            if self.mode == "cart_servo":           # the target is the tool frame (KST's default motion frame)
                 k, z = self._gains
-                self.arm.command(tcp, k, self._damping(k, z))
-            q = {"DcSeCar": None, "DcSeCarExT": "Torques_ext_J", "DcSeCarMT": "Torques_m_J",
-                 "DcSeCarEEfP": "Eef_force", "DcSeCarJP": "getJointsPositions"}[name]
-            return v, [] if q is None else [self._kst_query(q)]
+                self.arm.command(sp.frame_to_pose(v), k, self._damping(k, z))
+            return v, [] if name == "DcSeCar" else [self._servo_query(name)]
         if name == "handGuiding":
             self._leave_joint_modes()
             self.arm.set_mode("kinesthetic")
@@ -571,8 +621,12 @@ class KukaSunriseEmulator(TcpEmulator[SunriseEvent]):
             self._hold()
             self._close_conn()
             return (), []
-        self.unknown_commands += 1
-        return (), []             # unknown commands get no reply
+        if name.startswith("pin") or name.startswith("getPin") or name.startswith("jp") \
+                or name.startswith("DcSe") or name.startswith("Torques"):
+            self.unknown_commands += 1              # a prefix KST takes but no command it answers
+            return (), []
+        self.unsupported_commands += 1              # a KST command the emulator does not model
+        raise _Refuse(f"{name} is not emulated")
 
     # modes -----------------------------------------------------------------------------
     def _hold(self) -> None:
@@ -702,6 +756,12 @@ class KukaSunriseEmulator(TcpEmulator[SunriseEvent]):
         return sp.SunriseState(tuple(st.q), tuple(frame), tuple(tau), tuple(st.wrench[:3]),
                                tuple(st.wrench[3:])).encode()
 
+    def _servo_query(self, name: str) -> bytes:
+        q = _SERVO_QUERY[name]
+        if q == "Eef_pos" and self.legacy_eefp_force:
+            q = "Eef_force"                          # KST before May 2019
+        return self._kst_query(q)
+
     def _kst_query(self, name: str) -> bytes:
         st = self.arm.state()
         if name == "getJointsPositions":
@@ -717,17 +777,13 @@ class KukaSunriseEmulator(TcpEmulator[SunriseEvent]):
             dq = [s[1] for s in js]
             bias = p.calculateInverseDynamics(rig.body, q, dq, [0.0] * len(q), physicsClientId=self.arm.world.client)
             vals = np.array(bias[:7]) - self._tau_ext(st)   # joint sensors: the load minus what is pushed
+        elif name == "Eef_pos":
+            vals = sp.pose_to_frame(st.tcp)          # the tool frame: the flange until a tool is attached
         else:
-            fl_p, fl_q = self._flange()
-            if name == "Eef_pos":
-                from semgpbd.drivers.arm import Pose
-
-                vals = sp.pose_to_frame(Pose(fl_p, fl_q))
-            else:
-                r = _rot(fl_q)
-                f = st.wrench[:3]
-                m_fl = st.wrench[3:] + np.cross(st.tcp.position - fl_p, f)
-                vals = r.T @ (f if name == "Eef_force" else m_fl)   # flange orientation
+            # getExternalForceTorque(tool frame): at the TCP, in its (the flange's) orientation
+            _, fl_q = self._flange()
+            r = _rot(fl_q)
+            vals = r.T @ (st.wrench[:3] if name == "Eef_force" else st.wrench[3:])
         return ("".join(sp.format_number(float(v)) + "_" for v in vals) + "\n").encode("ascii")
 
 

@@ -159,8 +159,11 @@ def test_kst_queries_and_direct_servo_on_the_wire(kuka_sunrise):
         assert len(sp.parse_numbers(ask(sp.TORQUES_M_J), 7)) == 7
         assert len(sp.parse_numbers(ask(sp.EEF_FORCE), 3)) == 3
         assert sp.parse_ack(ask(sp.START_DIRECT_SERVO_JOINTS)) is sp.Ack.DONE
-        with pytest.raises(DeviceTimeoutError):                # not answered while a servo mode runs
-            ask(sp.GET_JOINTS_POSITIONS, timeout=0.2)
+        # KST 1.7: the reader thread answers getJointsPositions in every mode; the main loop's
+        # queries (Eef_pos, Torques_*) are not answered while a servo mode runs
+        assert len(sp.parse_numbers(ask(sp.GET_JOINTS_POSITIONS), 7)) == 7
+        with pytest.raises(DeviceTimeoutError):
+            ask(sp.EEF_POS, timeout=0.2)
         q = np.array(sim["q"]) + np.array([0, 0, 0, 0, 0, 0, 0.2])
         t.write(sp.encode_jf(q))                               # no reply
         got = sp.parse_numbers(ask(sp.encode_jp_query(q, "joints")), 7)
@@ -343,6 +346,8 @@ def test_cartesian_direct_servo_and_hand_guiding_on_the_wire(kuka_sunrise):
         assert len(sp.parse_numbers(read(), 7)) == 7
         wait_sim(kuka_sunrise, 0.5)
         assert abs(kuka_sunrise.sim_state()["flange_position"][2] * 1000 - frame[2]) < 2.0
+        t.write(sp.STOP_DIRECT_SERVO_JOINTS)                   # ends the Cartesian servo (KST 1.7)
+        assert read() == "done" and kuka_sunrise.sim_state()["mode"] == "idle"
         t.write(sp.HAND_GUIDING)                               # acked when the session ends
         with pytest.raises(DeviceTimeoutError):
             read(0.2)
