@@ -21,7 +21,9 @@ What it does (protocols.md §2; behaviour marked [verify] is our reading, not th
 - FAST STOP (0x23): fingers stop at once, system-state bit 12, grasping state ERROR, every
   motion refused with E_ACCESS_DENIED [verify] until ACK (0x24, payload ``ack``).
 - Not referenced (``referenced=False``): motion other than homing is refused with
-  E_NOT_INITIALIZED until homing (homing opens the jaws fully, bit 0 set).
+  E_NOT_INITIALIZED until homing (homing opens the jaws fully, bit 0 set). The jaws start
+  where ``width_mm`` says, mid-stroke by default (not at the end stop), so homing drives
+  there at a quarter of the maximum speed and takes its time, as a real one does.
 - Soft limits (0x34/0x35/0x36), force limit, acceleration: targets outside the stroke or the
   soft limits, speeds / accelerations / forces outside the system limits: E_RANGE_ERROR.
 - Queries 0x40, 0x41, 0x43-0x45 take the automatic-update payload: flags 0 answers once and
@@ -367,7 +369,12 @@ class Wsg50Emulator(TcpEmulator[Wsg50Event]):
         self.limits = limits
         self.tick_s = tick_s
         self.info = wp.SystemInfo(type=1, hw_revision=1, fw_revision=fw_revision, serial=serial)
-        self._initial_width = limits.stroke if width_mm is None else width_mm
+        # a referenced gripper starts open (as after its own homing at power-up); an unreferenced
+        # one has not been driven anywhere: it stands where it was switched off (mid-stroke by
+        # default), so homing has a real distance to drive
+        if width_mm is None:
+            width_mm = limits.stroke if referenced else limits.stroke / 2
+        self._initial_width = width_mm
         self._decoder = wp.FrameDecoder()
         self._g = _Gripper(referenced=referenced)
         self._motion: _Motion | None = None
@@ -785,6 +792,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--object-width-mm", type=float, default=None,
                     help="width of a rigid object between the jaws (default: none, grasps find no part)")
     ap.add_argument("--not-referenced", action="store_true", help="start unreferenced: motion needs homing first")
+    ap.add_argument("--width-mm", type=float, default=None,
+                    help="where the jaws start (default: open when referenced, mid-stroke when not)")
     args = ap.parse_args(argv)
 
     def show(ev: Wsg50Event) -> None:
@@ -795,7 +804,7 @@ def main(argv: list[str] | None = None) -> int:
 
     stop = stop_event_on_signals()
     with Wsg50Emulator(port=args.port, object_width_mm=args.object_width_mm, referenced=not args.not_referenced,
-                       on_event=show) as emu:
+                       width_mm=args.width_mm, on_event=show) as emu:
         print(f"WSG 50 emulator on {emu.url}; use url=\"{emu.url}\" (or host=\"127.0.0.1\" port={emu.port}); "
               "Ctrl-C stops it", flush=True)
         while emu.running and not stop.wait(0.5):

@@ -733,3 +733,19 @@ def test_the_constructor_timeout_is_bounded(emu):
     for bad in (1e10, math.inf, 0.0, -1.0):
         with pytest.raises(ValueError, match="timeout"):
             Wsg50Gripper(host=emu.host, port=emu.port, timeout=bad)
+
+
+def test_an_unreferenced_gripper_starts_mid_stroke_and_homing_drives_there(make_wsg50, hil_guard):
+    """A real WSG 50 switched on unreferenced stands wherever it was left: homing drives to the
+    end stop at a quarter of the maximum speed (the emulator used to start at the end stop, so
+    homing took no time at all)."""
+    emu = make_wsg50(referenced=False)
+    with Wsg50Gripper(host=emu.host, port=emu.port, timeout=TIMEOUT) as g:
+        start = g.opening()
+        assert start == pytest.approx(emu.limits.stroke / 2 / 1000.0, abs=1e-4)
+        t0 = emu.clock.now()
+        call(hil_guard, g.home, MOTION, limit_s=MOTION + SLACK)
+        took = emu.clock.now() - t0
+        assert g.opening() == pytest.approx(0.110, abs=1e-4)
+        # 55 mm at max_speed / 4: the time of the drive, not an instant
+        assert took >= 0.8 * (0.110 - start) * 1000.0 / (emu.limits.max_speed / 4)
