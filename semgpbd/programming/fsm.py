@@ -32,6 +32,8 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
+from semgpbd.errors import EmgInputError
+
 __all__ = ["State", "FsmConfig", "Event", "ProgrammingFsm", "GRIPPER_OPEN", "GRIPPER_CLOSED",
            "COMPLIANCE_LOW", "COMPLIANCE_HIGH"]
 
@@ -132,11 +134,15 @@ class ProgrammingFsm:
 
     # ------------------------------------------------------------------------------------
     def step(self, t: float, cc: float) -> Sequence[Event]:
-        """Feed one sample (time s, CC-level); returns the events it caused (often none)."""
+        """Feed one sample (time s, CC-level); returns the events it caused (often none).
+
+        A non-finite time or CC-level, or a time not after the previous sample's, raises
+        :class:`~semgpbd.errors.EmgInputError` (a ValueError) and leaves the state as it was."""
         last = self._last_t
         if last is None:
             if not (math.isfinite(t) and math.isfinite(cc)):
-                raise ValueError(f"FSM sample must be finite, got t={t!r}, cc={cc!r}")
+                raise EmgInputError(f"FSM sample must be finite, got t={t!r}, cc={cc!r}; the "
+                                    "sample is refused and the FSM waits for the next one")
             self._last_t = t
             self._above = cc >= self._tau
             self._run_start = t
@@ -144,10 +150,18 @@ class ProgrammingFsm:
             self._entered = t
             self._armed = not self._above
             return _NONE
-        if not t > last:
-            raise ValueError(f"FSM samples must come in increasing time: got t={t!r} after {last!r}")
+        # every sample's time is checked (not just the first): a +inf taken as a gap would
+        # stall, resume at inf and refuse every later sample; NaN fails both comparisons.
+        # A refused sample changes nothing, so the FSM goes on with the next good one.
+        if not last < t < math.inf:
+            if t != t or t in (math.inf, -math.inf):
+                raise EmgInputError(f"FSM sample time must be finite, got t={t!r} after {last!r}; "
+                                    "the sample is refused, the FSM state is unchanged")
+            raise EmgInputError(f"FSM samples must come in increasing time: got t={t!r} after {last!r}; "
+                                "the sample is refused, the FSM state is unchanged")
         if not cc == cc or cc in (math.inf, -math.inf):
-            raise ValueError(f"FSM CC-level must be finite, got {cc!r} at t={t}")
+            raise EmgInputError(f"FSM CC-level must be finite, got {cc!r} at t={t}; the sample is "
+                                "refused, the FSM state is unchanged")
         out: list[Event] | tuple = _NONE
         if t - last > self.config.stall_timeout_s or self.state is State.HOLD:
             out = self._stall_and_resume(last, t, cc)
