@@ -14,7 +14,8 @@ The tree (catch ``SemgpbdError`` to catch them all)::
      ├── EmgInputError (ValueError)       EMG samples with NaN/inf or the wrong channel count
      ├── CalibrationError                 a recording cannot support a calibration
      ├── ProgramFormatError               a program / calibration file is malformed
-     └── SafetyStop                       a safety limit stopped the robot (it is holding)
+     ├── SafetyStop                       a safety limit stopped the robot (it is holding)
+     └── PreflightError                   a replay refused before anything moved (path vs limits)
 
 Bad arguments to public functions raise the builtin ``ValueError`` (or ``TypeError``)
 with the valid range in the message. Every message says what was expected, what was got,
@@ -37,6 +38,7 @@ __all__ = [
     "CalibrationError",
     "ProgramFormatError",
     "SafetyStop",
+    "PreflightError",
     "UnclosedDeviceWarning",
 ]
 
@@ -119,6 +121,17 @@ class ProgramFormatError(SemgpbdError):
 
 class SafetyStop(SemgpbdError):
     """A safety limit (force, speed, workspace) stopped the robot; it is holding position."""
+
+
+class PreflightError(SemgpbdError):
+    """A replay was refused before anything moved: the planned path (offset and speed
+    applied) or a setting breaks a limit. ``check`` names the check, ``sample`` the program
+    sample (or None), ``t`` its replay time (s), ``value`` and ``limit`` the numbers compared."""
+
+    def __init__(self, message: str, *, check: str, sample: int | None = None, t: float | None = None,
+                 value: float | None = None, limit: float | None = None) -> None:
+        super().__init__(message)
+        self.check, self.sample, self.t, self.value, self.limit = check, sample, t, value, limit
 
 
 class UnclosedDeviceWarning(ResourceWarning):

@@ -22,47 +22,15 @@ from semgpbd.clock import Clock
 from semgpbd.drivers.arm import ArmMode, Pose, RobotArm
 from semgpbd.drivers.gripper import Gripper
 from semgpbd.errors import SafetyStop
+from semgpbd.pbd.preflight import check_replay
 from semgpbd.pbd.program import Program
 from semgpbd.pbd.replay_plan import ReplayPlan
+from semgpbd.pbd.safety import SPEED_WINDOW, GripperSettings, SafetyLimits
 
 __all__ = ["SafetyLimits", "GripperSettings", "ReplayResult", "run_replay", "approach"]
 
 StiffnessFn = Callable[[float], tuple[np.ndarray, np.ndarray]]
 
-#: ticks the TCP speed is measured over (5 ticks = 20 ms at 250 Hz)
-SPEED_WINDOW = 5
-
-
-@dataclass(frozen=True)
-class SafetyLimits:
-    """Peak contact force (N), TCP speed (m/s) and the workspace box (m, arm base frame)."""
-
-    max_force_n: float = 30.0
-    max_speed_m_s: float = 0.5
-    workspace_min: tuple[float, float, float] = (-1.0, -1.0, 0.0)
-    workspace_max: tuple[float, float, float] = (1.0, 1.0, 1.4)
-
-    @classmethod
-    def from_config(cls, section: dict) -> "SafetyLimits":
-        return cls(max_force_n=float(section.get("max_force_n", 30.0)),
-                   max_speed_m_s=float(section.get("max_speed_m_s", 0.5)),
-                   workspace_min=tuple(section.get("workspace_min", (-1.0, -1.0, 0.0))),
-                   workspace_max=tuple(section.get("workspace_max", (1.0, 1.0, 1.4))))
-
-
-@dataclass(frozen=True)
-class GripperSettings:
-    """How programmed gripper actions are executed: part width (m), speeds (m/s), force (N)."""
-
-    grasp_width_m: float = 0.01
-    open_width_m: float = 0.06
-    speed_m_s: float = 0.1
-    force_n: float = 20.0
-
-    @classmethod
-    def from_config(cls, section: dict) -> "GripperSettings":
-        return cls(**{k: float(section[k]) for k in ("grasp_width_m", "open_width_m", "speed_m_s",
-                                                      "force_n") if k in section})
 
 
 @dataclass
@@ -83,17 +51,24 @@ class ReplayResult:
                 "max_tracking_error_m": self.max_tracking_error_m}
 
 
-def _hold(arm: RobotArm, stiffness_for: StiffnessFn) -> None:
-    st = arm.state()
+def _hold(arm: RobotArm, stiffness_for: StiffnessFn, last: Pose | None = None) -> None:
+    """Command the arm to hold where it is, stiff; where it is cannot be read (a non-finite
+    pose), hold the last pose read."""
     k, d = stiffness_for(0.0)  # compliance 0 = low compliance = stiff: hold where it is
-    arm.command(st.tcp, k, d)
+    try:
+        pose = arm.state().tcp
+    except ValueError:  # a backend's reading Pose refuses (NaN/inf): the last good one
+        if last is None:
+            return  # nothing read yet: the arm stays on its last set-point
+        pose = last
+    arm.command(pose, k, d)
 
 
 class _Watch:
     """The safety limits, checked on every tick of a replay and of the approach to its start:
     a violation commands the arm to hold where it is (stiff) and raises :class:`SafetyStop`
-    carrying ``res``. A non-finite contact force counts as a violation (it would otherwise
-    slip past every comparison)."""
+    carrying ``res``. Every comparison fails closed (``not (value <= limit)``): a non-finite
+    force, speed or pose reading, or a limit that is NaN, is a violation, never a pass."""
 
     def __init__(self, arm: RobotArm, stiffness_for: StiffnessFn, limits: SafetyLimits, res: ReplayResult,
                  dt: float) -> None:
@@ -103,16 +78,30 @@ class _Watch:
         # over a real link (reply jitter: a late reply, then a prompt one) shows spikes several
         # times the true speed
         self.recent: deque = deque(maxlen=SPEED_WINDOW + 1)
+        self.last: Pose | None = None
 
     def stop(self, reason: str) -> SafetyStop:
-        _hold(self.arm, self.stiffness_for)
+        _hold(self.arm, self.stiffness_for, self.last)
         return _stop(self.res, reason)
+
+    def inside(self, position: np.ndarray) -> bool:
+        # written as "inside", so a NaN coordinate or bound is outside
+        return bool((position >= self.lo).all() and (position <= self.hi).all())
 
     def target(self, position: np.ndarray, what: str) -> None:
         """Refuse a set-point outside the workspace box before it is commanded."""
-        if (position < self.lo).any() or (position > self.hi).any():
+        if not self.inside(position):
             raise self.stop(f"workspace: {what} asks for {np.round(position, 3).tolist()} m, outside the box "
                             f"{self.lo.tolist()}..{self.hi.tolist()}")
+
+    def read(self, at: str):
+        """The arm's state; a reading a Pose refuses (non-finite) is a safety stop."""
+        try:
+            st = self.arm.state()
+        except ValueError as exc:
+            raise self.stop(f"the arm reports a non-finite or invalid pose {at} ({exc})") from None
+        self.last = st.tcp
+        return st
 
     def force(self, st, at: str) -> float:
         """The contact force of ``st`` (N), checked against the limit; kept as the peak."""
@@ -120,21 +109,25 @@ class _Watch:
         if not np.isfinite(force):
             raise self.stop(f"the arm reports a non-finite contact force {np.asarray(st.wrench[:3]).tolist()} {at}")
         self.res.peak_force_n = max(self.res.peak_force_n, force)
-        if force > self.limits.max_force_n:
+        if not (force <= self.limits.max_force_n):
             raise self.stop(f"contact force {force:.1f} N exceeds the {self.limits.max_force_n:.1f} N limit {at}")
         return force
 
     def motion(self, st, now: float, at: str) -> None:
         """TCP speed and workspace of ``st`` read at clock time ``now``."""
         pos = np.asarray(st.tcp.position, float)
+        if not np.isfinite(pos).all():
+            raise self.stop(f"the arm reports a non-finite TCP position {pos.tolist()} {at}")
         self.recent.append((now, pos))
         if len(self.recent) > 1:
             (t_a, p_a), n = self.recent[0], len(self.recent) - 1
             v = float(np.linalg.norm(pos - p_a)) / max(now - t_a, n * self.dt)
+            if not np.isfinite(v):
+                raise self.stop(f"the TCP speed is not finite ({v}) {at}")
             self.res.max_speed_m_s = max(self.res.max_speed_m_s, v)
-            if v > self.limits.max_speed_m_s:
+            if not (v <= self.limits.max_speed_m_s):
                 raise self.stop(f"TCP speed {v:.2f} m/s exceeds the {self.limits.max_speed_m_s:.2f} m/s limit {at}")
-        if (pos < self.lo).any() or (pos > self.hi).any():
+        if not self.inside(pos):
             raise self.stop(f"workspace: the TCP left the box at {np.round(pos, 3).tolist()} m {at}")
 
 
@@ -142,9 +135,20 @@ def run_replay(program: Program, arm: RobotArm, gripper: Gripper | None, clock: 
                stiffness_for: StiffnessFn, speed: float = 1.0, offset=(0.0, 0.0, 0.0),
                limits: SafetyLimits = SafetyLimits(), gripper_settings: GripperSettings = GripperSettings(),
                progress: Callable[[float], None] | None = None,
-               on_tick: Callable[[float], None] | None = None, journal=None) -> ReplayResult:
+               on_tick: Callable[[float], None] | None = None, journal=None,
+               preflight: bool = True) -> ReplayResult:
     """Replay ``program``; ``stiffness_for(compliance)`` gives (K[6], D[6]) for each sample's
-    programmed compliance in [0, 1] (the replay row of seed 000 eq. 4)."""
+    programmed compliance in [0, 1] (the replay row of seed 000 eq. 4).
+
+    Before anything moves, the whole path at this ``speed`` and ``offset`` is checked
+    against ``limits`` (workspace, speed, acceleration), the gains and the gripper settings
+    (:func:`semgpbd.pbd.preflight.check_replay`; a :class:`~semgpbd.errors.PreflightError`
+    names the first sample at fault). ``preflight=False`` leaves only the run-time checks
+    (tests of those checks)."""
+    if preflight:
+        check_replay(program, speed=speed, offset=offset, limits=limits, stiffness_for=stiffness_for,
+                     gripper=gripper_settings if gripper is not None else None,
+                     gripper_limits=getattr(gripper, "limits", None))
     plan = ReplayPlan(program, speed=speed, offset=offset)
     actions = plan.gripper_actions()
     dt = 1.0 / program.rate_hz
@@ -180,7 +184,8 @@ def run_replay(program: Program, arm: RobotArm, gripper: Gripper | None, clock: 
                     gripper.grasp(g.grasp_width_m, g.speed_m_s, g.force_n)
                 else:
                     gripper.release(g.open_width_m, g.speed_m_s)
-        st = arm.state()
+        at = f"at t = {t:.2f} s"
+        st = watch.read(at)
         res.ticks = k + 1
         res.duration_s = t
         res.max_tracking_error_m = max(res.max_tracking_error_m,
@@ -191,7 +196,6 @@ def run_replay(program: Program, arm: RobotArm, gripper: Gripper | None, clock: 
             journal.append_robot(t, st.tcp.position, st.tcp.orientation, st.wrench[:3], mode="replay",
                                  compliance=sp.compliance, gripper_closed=sp.gripper_closed)
             journal.maybe_commit()
-        at = f"at t = {t:.2f} s"
         watch.force(st, at)
         watch.motion(st, clock.now(), at)
         if progress is not None and t - last_report >= 1.0:
@@ -223,7 +227,7 @@ def approach(program: Program, arm: RobotArm, clock: Clock, *, stiffness_for: St
     first = ReplayPlan(program, offset=offset).at(0.0)
     goal = Pose(first.position, first.orientation)
     watch.target(goal.position, "the program's start")
-    start = arm.state().tcp
+    start = watch.read("before the approach").tcp
     dist = float(np.linalg.norm(goal.position - start.position))
     K, D = stiffness_for(0.0)
     n = int(np.ceil(dist / speed_m_s / dt)) if dist > tolerance_m else 0
@@ -240,8 +244,8 @@ def approach(program: Program, arm: RobotArm, clock: Clock, *, stiffness_for: St
         else:
             arm.command(goal, K, D)
         clock.sleep_until(t0 + i * dt)
-        st = arm.state()
         at = "on the way to the program's start"
+        st = watch.read(at)
         watch.force(st, at)
         watch.motion(st, clock.now(), at)
     return dist

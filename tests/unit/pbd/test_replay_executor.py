@@ -153,15 +153,17 @@ def test_speed_limit(devices):
         x = 0.5 if i < 50 else 0.7  # a 20 cm jump in one sample
         rec.add(i / 250, (x, 0, 0.2), (0, 0, 0, 1), mode="teleoperated", compliance=0,
                 gripper_closed=False, cc=0)
+    # the run-time check (the pre-flight refuses this path before it moves, see
+    # tests/unit/pbd/test_preflight.py)
     with pytest.raises(SafetyStop, match="speed"):
-        run_replay(rec.to_program(), arm, g, clock, stiffness_for=stiffness)
+        run_replay(rec.to_program(), arm, g, clock, stiffness_for=stiffness, preflight=False)
 
 
 def test_workspace_box(devices):
     clock, arm, g = devices
     with pytest.raises(SafetyStop, match="workspace"):
         run_replay(descent(), arm, g, clock, stiffness_for=stiffness,
-                   limits=SafetyLimits(workspace_min=(-1, -1, 0.15)))
+                   limits=SafetyLimits(workspace_min=(-1, -1, 0.15)), preflight=False)  # the run-time check
     assert arm.commands  # it commanded up to the boundary, then held
 
 
