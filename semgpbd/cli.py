@@ -406,7 +406,7 @@ def cmd_teach(args) -> int:
     from semgpbd.runtime.replay import GripperSettings
     from semgpbd.runtime.session import ProgrammingSession, session_parts_from_config
     from semgpbd.runtime.teach import TeachSettings, run_teach
-    from semgpbd.storage.journal import SessionJournal
+    from semgpbd.storage.journal import SessionJournal, journal_path_for
     from semgpbd.storage.program_file import save_program
 
     cfg = _config(args)
@@ -435,7 +435,8 @@ def cmd_teach(args) -> int:
                                speed_m_s=rp["speed_m_s"], force_n=rp["force_n"])
         if "gripper" in devices:
             devices["gripper"].move(grip.open_width_m, grip.speed_m_s)
-        journal_path = _fresh_path(Path(args.journal) if args.journal else Path(str(args.out) + ".journal"))
+        journal_path = (_fresh_path(Path(args.journal)) if args.journal  # docs/journal.md: naming
+                        else journal_path_for(args.out, "teach"))
         journal = stack.enter_context(SessionJournal(journal_path, meta={
             "kind": "teach", "task": "wiring", "seed": seed, "feedback": not args.no_feedback,
             "created": _now_iso(), "config": cfg.path}))
@@ -498,7 +499,7 @@ def cmd_replay(args) -> int:
     from semgpbd.errors import SafetyStop
     from semgpbd.runtime.devices import open_session_devices
     from semgpbd.runtime.replay import GripperSettings, SafetyLimits, approach, run_replay
-    from semgpbd.storage.journal import SessionJournal
+    from semgpbd.storage.journal import SessionJournal, journal_path_for
     from semgpbd.storage.program_file import load_program
 
     cfg = _config(args)
@@ -522,8 +523,8 @@ def cmd_replay(args) -> int:
             scene.reset_monitor()
         elif dx or dy:
             raise SemgpbdError("--displace-mm moves the simulated test-bed; this arm has none")
-        journal_path = _fresh_path(Path(args.journal) if args.journal
-                                   else Path(str(args.program)).with_suffix(".replay.journal"))
+        journal_path = (_fresh_path(Path(args.journal)) if args.journal  # docs/journal.md: naming
+                        else journal_path_for(args.program, "replay"))
         journal = stack.enter_context(SessionJournal(journal_path, meta={
             "kind": "replay", "program": str(args.program), "displaced_mm": [dx * 1000, dy * 1000],
             "compliance": args.compliance, "speed": args.speed,
@@ -543,6 +544,7 @@ def cmd_replay(args) -> int:
             res = exc.result
             stop_reason = res.stop_reason
             say(f"SAFETY STOP: {stop_reason}")
+            journal.record_end("safety_stop", stop_reason)
         report = scene.report() if scene is not None else {}
         journal.set_meta("result", {"completed": res.completed, "safety_stop": stop_reason,
                                     "peak_force_n": res.peak_force_n, **report})
@@ -749,7 +751,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="calibration file (a simulated armband is calibrated when it is missing)")
     s.add_argument("--no-feedback", action="store_true", help="no vibrotactile feedback")
     s.add_argument("--max-seconds", type=_number(float, 0.1, 86400.0), default=600.0, help="end the demonstration after this")
-    s.add_argument("--journal", help="session journal to write (default: PROGRAM.journal, never overwritten)")
+    s.add_argument("--journal", help="session journal to write (default: PROGRAM.teach.journal beside "
+                                     "the program, never overwritten; docs/journal.md)")
     s.set_defaults(func=cmd_teach)
 
     s = sub.add_parser("replay", parents=[common], help="replay a taught program with its compliance")
@@ -780,16 +783,21 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # a usage error (printed by argparse) or --help
         return exc.code if isinstance(exc.code, int) else 2
+    from semgpbd.runtime.signals import exit_code_for, handle_termination
+
     try:
-        return int(args.func(args) or 0)
+        # SIGTERM / SIGHUP (and SIGINT) raise Terminated, so every command's with/finally
+        # cleanup runs (servo ended, gripper safe, journal closed); exit 128 + signal
+        with handle_termination():
+            return int(args.func(args) or 0)
     except SemgpbdError as exc:
         if getattr(args, "json", False):
             print(json.dumps({"error": {"type": type(exc).__name__, "message": str(exc)}}))
         print(f"semgpbd: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("semgpbd: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:   # Ctrl-C, or runtime.signals.Terminated
+        print(f"semgpbd: {exc or 'interrupted by signal SIGINT'}", file=sys.stderr)
+        return exit_code_for(exc)
 
 
 if __name__ == "__main__":  # pragma: no cover
