@@ -47,8 +47,8 @@ simavr: build/sim/coin_simavr
 build/sim/coin_simavr: sim/coin_simavr.c
 	@mkdir -p $(@D)
 	$(HOST_CC) -std=gnu99 -O2 -Wall -Wextra -Werror $(shell pkg-config --cflags simavr simavrparts 2>/dev/null) \
-	    -I/usr/include/simavr -o $@ sim/coin_simavr.c \
-	    $(shell pkg-config --libs simavr simavrparts 2>/dev/null || echo -lsimavr -lsimavrparts) -lelf -lpthread -lutil
+	    -I/usr/include/simavr -I/usr/include/simavr/parts -o $@ sim/coin_simavr.c \
+	    $(shell pkg-config --libs simavr simavrparts 2>/dev/null || echo -lsimavr -lsimavrparts) -lpthread -lutil
 
 flash: build/avr/coin_bracelet.hex
 	avrdude -p m328p -c $(PROGRAMMER) -P $(PORT) -b $(FLASH_BAUD) -D -U flash:w:$<:i
