@@ -197,13 +197,17 @@ class PacketAssembler:
     a good one, None when it starts one (or is not a data frame), and raises ProtocolError
     once per bad packet: a frame that is not 8 bytes, a frame 2 with no frame 1 before it,
     a checksum mismatch, a lost frame 2 (a frame 1 header where frame 2 was due: kept as the
-    start of the next packet). As in the public driver, the frame after a frame 1 is taken as
+    start of the next packet). A frame 1 whose header is corrupted looks like a stray frame
+    2: it raises, and the headerless frame right after it (its own frame 2) is dropped
+    without a second error. As in the public driver, the frame after a frame 1 is taken as
     frame 2 whatever it holds, unless the pair fails the checksum and it looks like a header.
     Counters: ``packets``, ``errors``.
     """
 
     def __init__(self) -> None:
         self._first: bytes | None = None
+        #: a headerless frame was just reported: the next headerless one is the same packet's
+        self._orphan = False
         self.packets = 0
         self.errors = 0
 
@@ -213,6 +217,7 @@ class PacketAssembler:
 
     def reset(self) -> None:
         self._first = None
+        self._orphan = False
 
     def _fail(self, message: str) -> ProtocolError:
         self.errors += 1
@@ -228,8 +233,14 @@ class PacketAssembler:
         first = self._first
         if first is None:
             if data[:4] != HEADER:
-                raise self._fail(f"OptoForce frame 2 ({frame}) without a frame 1 (aa 07 08 0a) before it; "
-                                 "dropped, waiting for the next packet header")
+                if self._orphan:  # the second frame of the bad packet already reported
+                    self._orphan = False
+                    return None
+                self._orphan = True
+                raise self._fail(f"OptoForce frame 2 ({frame}) without a frame 1 (aa 07 08 0a) before it "
+                                 "(or a frame 1 with a corrupted header); dropped, waiting for the next "
+                                 "packet header")
+            self._orphan = False
             self._first = data
             return None
         self._first = None

@@ -57,3 +57,18 @@ def test_standalone_emulators_serve_the_backends_across_processes_on_vcan0():
             assert abs(dev.read().force[2] - 5.0) < 0.01
     finally:
         assert stop_emulator_process(proc) == 0
+
+
+def test_standalone_emulators_serve_the_backends_across_processes_over_udp_multicast():
+    """python-can's udp_multicast interface (needs msgpack, the `can-udp` extra, in the test
+    extra too) lets `python -m hil_fixtures.can_ft` and a lab script run as two processes with
+    no SocketCAN: the loopback multicast group is the shared bus."""
+    group = "239.74.163.2"  # an IPv4 group of the organisation-local scope; nothing else uses it
+    proc, url = start_emulator_process("hil_fixtures.can_ft", "--sensor", "optoforce", "--interface",
+                                       "udp_multicast", "--channel", group, "--force", "0", "0", "5")
+    try:
+        assert url == f"can://udp_multicast/{group}"
+        with OptoForceCanForceSensor(url=url, timeout=1.0) as dev:
+            assert abs(dev.read().force[2] - 5.0) < 0.01
+    finally:
+        assert stop_emulator_process(proc) == 0

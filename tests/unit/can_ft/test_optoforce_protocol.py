@@ -179,3 +179,32 @@ def test_sensitivity_from_a_calibration_report():
     assert counts[:2] == (16037, 0) and counts[2] == 0x7FFF and sat
     with pytest.raises(ValueError):
         op.sensitivity(0, 16037)
+
+
+def test_a_packet_with_a_bad_header_raises_once_not_once_per_frame():
+    """A corrupted header makes frame 1 look like a stray frame 2; its own frame 2 follows.
+    That is one bad packet: one ProtocolError, one error counted, and the next packet decodes."""
+    asm = op.PacketAssembler()
+    a1, a2 = frames(1)
+    bad1 = CanFrame(0x100, bytes((0xAB,)) + a1.data[1:])
+    raised = 0
+    for f in (bad1, a2):
+        try:
+            asm.feed(f)
+        except ProtocolError:
+            raised += 1
+    assert raised == 1 and asm.errors == 1
+    b1, b2 = frames(2)
+    assert asm.feed(b1) is None and asm.feed(b2).counter == 2
+    assert (asm.errors, asm.packets) == (1, 1)
+
+
+def test_after_a_bad_header_a_new_header_still_starts_a_packet():
+    """The frame after a headerless one is skipped only when it is not itself a header (frame 1
+    was lost, the next packet follows at once)."""
+    asm = op.PacketAssembler()
+    _, a2 = frames(1)
+    b1, b2 = frames(2)
+    with pytest.raises(ProtocolError, match="without a frame 1"):
+        asm.feed(a2)
+    assert asm.feed(b1) is None and asm.feed(b2).counter == 2
