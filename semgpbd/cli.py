@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from semgpbd.config import Config, load_config
-from semgpbd.errors import SemgpbdError
+from semgpbd.errors import ConfigError, SemgpbdError
 
 DEFAULT_CALIBRATION = "semgpbd-calibration.json"
 
@@ -26,8 +26,9 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items:
         key, sep, raw = item.partition("=")
-        if not sep or not key.strip():
-            raise SemgpbdError(f"--set needs KEY=VALUE (e.g. emg.mains_hz=60), got {item!r}")
+        if not sep or not key.strip() or "" in key.strip().split("."):
+            raise ConfigError(f"--set needs KEY=VALUE with a dotted key (e.g. emg.mains_hz=60), "
+                              f"got {item!r}", path="--set")
         try:
             value = tomllib.loads(f"v = {raw}")["v"]
         except tomllib.TOMLDecodeError:
@@ -36,6 +37,9 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
         parts = key.strip().split(".")
         for p in parts[:-1]:
             node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"--set {item!r}: {p} was set to a value by an earlier --set, "
+                                  "it cannot also be a table", key=key.strip(), path="--set")
         node[parts[-1]] = value
     return out
 
@@ -43,7 +47,7 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
 def _config(args) -> Config:
     cfg = load_config(args.config, args.profile)
     if args.set:
-        cfg = cfg.with_overrides(_parse_set(args.set))
+        cfg = cfg.with_overrides(_parse_set(args.set), source="--set")
     return cfg
 
 
@@ -79,7 +83,14 @@ def cmd_devices(args) -> int:
     roles = []
     for role in cfg.roles():
         kind, backend, options = cfg.device(role)
-        roles.append({"role": role, "kind": kind, "backend": backend, "options": options})
+        try:
+            ok, why = reg.get(kind, backend).availability()
+            status = "ok" if ok else "unavailable"
+        except SemgpbdError as exc:  # BackendNotFoundError: nothing registered by that name
+            status, why = "not registered", _one_line(exc)
+        roles.append({"role": role, "kind": kind, "backend": backend, "options": options,
+                      "status": status, "reason": None if status == "ok" else why})
+    unregistered = [r for r in roles if r["status"] == "not registered"]
 
     def human():
         print(f"{'backend':<24} {'plugin':<10} {'available':<10} description")
@@ -89,7 +100,8 @@ def cmd_devices(args) -> int:
         print(f"\nconfigured roles ({cfg.path or 'embedded default'}"
               f"{', profile ' + cfg.profile if cfg.profile else ''}):")
         for r in roles:
-            print(f"  {r['role']:<14} {r['kind']}/{r['backend']}")
+            mark = "" if r["status"] == "ok" else f"  <- {r['status'].upper()}: {r['reason']}"
+            print(f"  {r['role']:<14} {r['kind']}/{r['backend']}{mark}")
 
     broken = [{"plugin": name, "reason": why} for name, why in sorted(reg.broken.items())]
 
@@ -100,6 +112,11 @@ def cmd_devices(args) -> int:
 
     _emit(args, {"backends": rows, "roles": roles, "broken_plugins": broken, "config": cfg.path,
                  "profile": cfg.profile}, human_all)
+    if unregistered:  # a role nothing can drive is a config error (exit 2), after the table
+        names = ", ".join(f"{r['role']} ({r['kind']}/{r['backend']})" for r in unregistered)
+        print(f"semgpbd: error: configured role(s) name a backend that is not registered: {names}; "
+              "fix devices.ROLE.backend or install the plugin", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -510,9 +527,20 @@ def cmd_replay(args) -> int:
     dx, dy = _parse_mm_pair(args.displace_mm)
     gains = ControlGains.from_config(cfg.section("control"))
     rp = cfg.section("replay")
-    limits = SafetyLimits.from_config(rp)
-    grip = GripperSettings(grasp_width_m=rp["grasp_width_m"], open_width_m=rp["open_width_m"],
-                           speed_m_s=rp["speed_m_s"], force_n=rp["force_n"])
+    limits = SafetyLimits.from_config(rp, source_of=cfg.source_of)
+    grip = GripperSettings.from_config(rp, source_of=cfg.source_of)
+    # pre-flight (docs/replay-safety.md): the whole path against the limits before any device opens
+    from semgpbd.pbd.preflight import preflight
+
+    pre = preflight(program, speed=args.speed, limits=limits, gripper=grip,
+                    stiffness_for=lambda c: gains.gains_for("replay", c))
+    if args.check:
+        _emit(args, {"program": str(args.program), **pre.to_dict()}, lambda: print(pre.text()))
+        if not pre.ok:
+            print(f"semgpbd: error: {pre.error()}", file=sys.stderr)
+        return 0 if pre.ok else 2
+    if not pre.ok:
+        raise pre.error()
     stop_reason = None
     with contextlib.ExitStack() as stack:
         devices, clock = open_session_devices(cfg, ["arm", "gripper"], stack=stack)
@@ -668,6 +696,39 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_config(args) -> int:
+    """``semgpbd config``: check the configuration and show each value with its source;
+    ``--explain [KEY]``: the declared schema (type, unit, range, meaning)."""
+    from semgpbd import config_schema
+
+    if args.explain is not None:
+        rows = config_schema.explain_rows(args.explain or None)
+        _emit(args, {"keys": rows}, lambda: print(config_schema.explain_text(args.explain or None)))
+        return 0
+    cfg = _config(args)
+    values = []
+
+    def walk(node: dict, prefix: str) -> None:
+        for k, v in node.items():
+            dotted = f"{prefix}{k}"
+            if isinstance(v, dict) and v:
+                walk(v, dotted + ".")
+            else:
+                values.append({"key": dotted, "value": v, "source": cfg.source_of(dotted)})
+
+    walk(cfg.data, "")
+
+    def human():
+        print(f"configuration OK ({cfg.path or 'embedded default'}"
+              f"{', profile ' + cfg.profile if cfg.profile else ''}); every key: semgpbd config --explain")
+        w = max(len(v["key"]) for v in values)
+        for v in values:
+            print(f"  {v['key']:<{w}} = {json.dumps(v['value'])}   ({v['source']})")
+
+    _emit(args, {"config": cfg.path, "profile": cfg.profile, "values": values}, human)
+    return 0
+
+
 # -- parser ---------------------------------------------------------------------------------
 
 def _number(kind: type, lo: float, hi: float = float("inf")) -> Callable[[str], Any]:
@@ -685,18 +746,71 @@ def _number(kind: type, lo: float, hi: float = float("inf")) -> Callable[[str], 
     parse.__name__ = kind.__name__
     return parse
 
+class _Parser(argparse.ArgumentParser):
+    """A usage error is one line on stderr (exit 2), naming the command's --help."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+#: options every command takes, before or after its name (see _merge_global_options)
+GLOBAL_OPTIONS = ("config", "profile", "set", "json", "quiet")
+
+
+def _add_global_options(parser: argparse.ArgumentParser, *, after_command: bool) -> None:
+    """The global options. Given after the command name they land in ``after_*`` dests with
+    no default (argparse.SUPPRESS), so a subcommand never overwrites what was given before
+    it (issue 12 item 1); :func:`_merge_global_options` combines both positions."""
+    def kw(name: str, default: Any) -> dict[str, Any]:
+        return {"dest": f"after_{name}", "default": argparse.SUPPRESS} if after_command \
+            else {"dest": name, "default": default}
+    parser.add_argument("--config", **kw("config", None),
+                        help="config file (default: $SEMGPBD_CONFIG or ./semgpbd.toml; "
+                             "none: every device simulated)")
+    parser.add_argument("--profile", **kw("profile", None), help="config profile (default: $SEMGPBD_PROFILE)")
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE", **kw("set", []),
+                        help="override a config key, e.g. --set emg.mains_hz=60 (repeatable; "
+                             "before and after the command they add up)")
+    parser.add_argument("--json", action="store_true", **kw("json", False),
+                        help="print one JSON document on stdout")
+    parser.add_argument("-q", "--quiet", action="store_true", **kw("quiet", False),
+                        help="no progress on stderr (liblsl's INFO lines too)")
+
+
+def _merge_global_options(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    """One value per global option from both positions: ``--set`` adds up (before first),
+    ``--json``/``-q`` are on when given anywhere, ``--config``/``--profile`` given in both
+    places must agree (else a usage error)."""
+    for name in ("config", "profile"):
+        if hasattr(args, f"after_{name}"):
+            after = getattr(args, f"after_{name}")
+            before = getattr(args, name, None)
+            if before is not None and before != after:
+                parser.error(f"--{name} given before and after the command with different values "
+                             f"({before!r} and {after!r}); give it once")
+            setattr(args, name, after)
+    args.set = list(getattr(args, "set", None) or []) + list(getattr(args, "after_set", []))
+    args.json = bool(getattr(args, "json", False) or getattr(args, "after_json", False))
+    args.quiet = bool(getattr(args, "quiet", False) or getattr(args, "after_quiet", False))
+    for name in GLOBAL_OPTIONS:
+        if hasattr(args, f"after_{name}"):
+            delattr(args, f"after_{name}")
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """Parse the command line (SystemExit on a usage error or --help), global options merged."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _merge_global_options(args, parser)
+    return args
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--config", help="config file (default: $SEMGPBD_CONFIG or ./semgpbd.toml; "
-                                         "none: every device simulated)")
-    common.add_argument("--profile", help="config profile (default: $SEMGPBD_PROFILE)")
-    common.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a config key, e.g. --set emg.mains_hz=60 (repeatable)")
-    common.add_argument("--json", action="store_true", help="print one JSON document on stdout")
-    common.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    _add_global_options(common, after_command=True)
 
-    p = argparse.ArgumentParser(prog="semgpbd", description=__doc__.split("\n\n")[0],
-                                parents=[common])
+    p = _Parser(prog="semgpbd", description=__doc__.split("\n\n")[0])
+    _add_global_options(p, after_command=False)
     p.add_argument("--version", action="version", version="semgpbd 0.1.0")
     sub = p.add_subparsers(dest="command", required=True)
 
@@ -764,6 +878,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="replay with the programmed compliance, or low/high throughout (ablation)")
     s.add_argument("--journal", help="session journal to write (default: PROGRAM.replay.journal, "
                                      "never overwritten)")
+    s.add_argument("--check", action="store_true",
+                   help="pre-flight only: print the margins (workspace faces, peak speed and acceleration, "
+                        "gains) and exit (0 accepted, 2 refused); no device is opened")
     s.set_defaults(func=cmd_replay)
 
     s = sub.add_parser("report", parents=[common], help="rebuild the figures from session journals")
@@ -774,15 +891,53 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("bench", parents=[common], help="measure performance against baselines")
     s.add_argument("--quick", action="store_true", help="fewer repetitions")
     s.set_defaults(func=cmd_bench)
+
+    s = sub.add_parser("config", parents=[common],
+                       help="check the configuration and show each value's source; "
+                            "--explain: every key's type, unit, range and meaning")
+    s.add_argument("--explain", nargs="?", const="", default=None, metavar="KEY",
+                   help="print the config schema (one key, a [section] name, or all)")
+    s.set_defaults(func=cmd_config)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    """Run one command; the exit code (0 ok, 1 the task failed, 2 usage/config/input error,
+    128 + N killed by signal N, 141 the reader of stdout went away)."""
     try:
-        args = parser.parse_args(argv)
+        code = _run(argv)
+        sys.stdout.flush()  # a closed pipe shows here, not as a traceback at exit
+        return code
+    except BrokenPipeError:  # semgpbd devices | head
+        _stdout_to_devnull()
+        return 128 + 13  # as if killed by SIGPIPE, the shell convention
+
+
+def _stdout_to_devnull() -> None:
+    """Point stdout at /dev/null so the interpreter's last flush does not fail again."""
+    import os
+
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, ValueError, AttributeError):  # stdout is not a real file (captured)
+        pass
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _run(argv: list[str] | None) -> int:
+    try:
+        args = parse_args(argv)
     except SystemExit as exc:  # a usage error (printed by argparse) or --help
         return exc.code if isinstance(exc.code, int) else 2
+    if args.quiet:
+        from semgpbd.runtime.liblsl_log import quiet_liblsl
+
+        quiet_liblsl()
     from semgpbd.runtime.signals import exit_code_for, handle_termination
 
     try:
@@ -793,7 +948,7 @@ def main(argv: list[str] | None = None) -> int:
     except SemgpbdError as exc:
         if getattr(args, "json", False):
             print(json.dumps({"error": {"type": type(exc).__name__, "message": str(exc)}}))
-        print(f"semgpbd: error: {exc}", file=sys.stderr)
+        print(f"semgpbd: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:   # Ctrl-C, or runtime.signals.Terminated
         print(f"semgpbd: {exc or 'interrupted by signal SIGINT'}", file=sys.stderr)
