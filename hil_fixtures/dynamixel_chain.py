@@ -15,6 +15,11 @@ angle limits sets "angle limit"; an unknown instruction "instruction"; an instru
 a bad checksum gets a status with the "checksum" bit. A partial packet followed by more than
 ``rx_gap_s`` (50 ms [verify]) of silence is dropped, as UART firmware gives up on a packet
 cut short (otherwise a bogus length byte would swallow the next instructions).
+Baud rate: each servo hears the host only at its own rate (register 4, 2 Mbps / (v + 1),
+1 Mbps by default) within 3 %; the emulator reads the rate the host set on the pty (the
+pair shares one termios), so a host at 57600 bit/s gets no status at all from 1 Mbps
+servos, as on a real chain (``baud_mismatches`` counts what went unheard). A rate termios
+has no constant for (a custom divisor) is taken as matching.
 
 Physics (advanced to the clock each time a packet arrives): with torque enabled, the
 present position follows the goal as a first-order lag (time constant ``tau_s``, default
@@ -52,6 +57,7 @@ the backend's ``url`` (Ctrl-C stops it).
 from __future__ import annotations
 
 import argparse
+import termios
 import math
 import os
 import random
@@ -166,6 +172,15 @@ class EmulatedServo:
         return int(round(math.copysign(frac * limit, e)))  # pushing CW (bit 10) when e < 0
 
 
+#: termios speed constant -> bit/s, for the rates this platform's termios names
+_TERMIOS_BAUD = {getattr(termios, f"B{r}"): r for r in (
+    9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000,
+    1152000, 1500000, 2000000, 2500000, 3000000) if hasattr(termios, f"B{r}")}
+#: a UART decodes within a few per cent of its own rate (the RX-24F's table lists rates
+#: with up to 3 % error as usable) [verify]
+BAUD_TOLERANCE = 0.03
+
+
 class DynamixelChainEmulator(PtyEmulator[ServoEvent]):
     """RX-24F servos ``ids`` on one pty pair, in a thread. Context manager or start()/stop()."""
 
@@ -195,6 +210,9 @@ class DynamixelChainEmulator(PtyEmulator[ServoEvent]):
         self.rx_errors = 0
         #: partial packets dropped after ``rx_gap_s`` of silence
         self.rx_dropped = 0
+        #: instructions a servo could not hear: the host's line speed is not the servo's baud
+        self.baud_mismatches = 0
+        self._baud_warned: set[int] = set()
 
     # controls ----------------------------------------------------------------------------
     def servo(self, dxl_id: int) -> EmulatedServo:
@@ -262,6 +280,33 @@ class DynamixelChainEmulator(PtyEmulator[ServoEvent]):
                 break
             self._handle(pkt)
 
+    def host_baud(self) -> int | None:
+        """The line speed the host set on its end of the pty (bit/s; the pair shares one
+        termios), or None when it cannot be read (a rate termios has no constant for)."""
+        if self._master is None:
+            return None
+        try:
+            speed = termios.tcgetattr(self._master)[5]
+        except (OSError, termios.error):
+            return None
+        return _TERMIOS_BAUD.get(speed)
+
+    def _hears(self, s: EmulatedServo) -> bool:
+        """A servo decodes the host's bytes only at its own baud rate (register 4: 2 Mbps /
+        (v + 1)) within the UART's tolerance; at another rate it sees framing errors and
+        never answers, like a real chain behind a wrongly configured adapter."""
+        host = self.host_baud()
+        if host is None:
+            return True
+        own = p1.baud_from_value(s.get("baud_rate"))
+        if abs(host - own) <= BAUD_TOLERANCE * own:
+            return True
+        if s.id not in self._baud_warned:
+            self._baud_warned.add(s.id)
+            self.faults.note("baud_mismatch", f"id {s.id}: host {host} bit/s, servo {own:.0f} bit/s")
+        self.baud_mismatches += 1
+        return False
+
     def _bad_checksum(self) -> None:
         # the packet's id is at the front of what the decoder kept after dropping one byte
         # (FF <id> ...); a servo answers a corrupted instruction with the checksum bit
@@ -298,11 +343,12 @@ class DynamixelChainEmulator(PtyEmulator[ServoEvent]):
                 s = None
             elif pkt.id == p1.BROADCAST_ID:
                 for servo in list(self.servos.values()):
-                    self._execute(servo, pkt)
+                    if self._hears(servo):
+                        self._execute(servo, pkt)
                 s = None
             else:
                 s = self.servos.get(pkt.id)
-                if s is not None and s.silent:
+                if s is not None and (s.silent or not self._hears(s)):
                     s = None
             if s is not None:
                 error, params = self._execute(s, pkt)
@@ -342,7 +388,7 @@ class DynamixelChainEmulator(PtyEmulator[ServoEvent]):
             return  # malformed: no servo can tell its part
         for k in range(0, len(body), n + 1):
             s = self.servos.get(body[k])
-            if s is not None:
+            if s is not None and self._hears(s):
                 self._write_table(s, address, body[k + 1:k + 1 + n])
 
     def _execute(self, s: EmulatedServo, pkt: p1.InstructionPacket) -> tuple[int, bytes]:
