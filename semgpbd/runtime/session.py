@@ -18,7 +18,7 @@ from semgpbd.config import Config
 from semgpbd.emg.calibration import Calibration
 from semgpbd.emg.estimator import EmgPipeline, Estimate
 from semgpbd.emg.notch_highpass_rms import FilterSpec
-from semgpbd.errors import ConfigError
+from semgpbd.errors import ConfigError, EmgInputError
 from semgpbd.programming.continuous import ContinuousCompliance
 from semgpbd.programming.feedback import Command, FeedbackScheduler, feedback_patterns
 from semgpbd.programming.fsm import Event, FsmConfig, ProgrammingFsm
@@ -33,6 +33,8 @@ class TickResult:
     estimate: Estimate
     events: list[Event] = field(default_factory=list)
     commands: list[Command] = field(default_factory=list)
+    #: the signal-quality verdict for this chunk (None without a quality monitor)
+    quality: Any = None
 
 
 def session_parts_from_config(cfg: Config) -> dict[str, Any]:
@@ -59,8 +61,12 @@ class ProgrammingSession:
 
     def __init__(self, calibration: Calibration, *, spec: FilterSpec | None = None, vibro=None,
                  mode: str = "fsm", fsm: FsmConfig | None = None, patterns=None,
-                 rho_min: float = 0.0, rho_max: float = 1.0) -> None:
+                 rho_min: float = 0.0, rho_max: float = 1.0, quality=None) -> None:
         self.pipeline = EmgPipeline(calibration, spec)
+        #: optional :class:`semgpbd.emg.quality.QualityMonitor`: while it reports the signal
+        #: degraded the FSM is held (no sample reaches it, so it stalls into Hold)
+        self.quality = quality
+        self.quality_events: list[dict] = []
         self.mode = mode
         fsm = fsm or FsmConfig()
         self.fsm = ProgrammingFsm(fsm)
@@ -71,6 +77,8 @@ class ProgrammingSession:
         rate = vibro.max_update_rate_hz if vibro is not None else math.inf
         self.scheduler = FeedbackScheduler(rate)
         self.events: list[Event] = []
+        #: samples the FSM refused (non-finite or non-increasing time), skipped by process()
+        self.refused_samples = 0
 
     def process(self, t: np.ndarray, raw: np.ndarray) -> TickResult:
         """One chunk: sample times ``t`` [n] (s) and raw EMG ``raw`` [n, L] (V)."""
@@ -78,11 +86,29 @@ class ProgrammingSession:
         events: list[Event] = []
         commands: list[Command] = []
         sched = self.scheduler
-        if self.mode == "fsm":
+        status = None
+        if self.quality is not None:
+            status = self.quality.update(t, raw, env)
+            self.quality_events.extend(status.events)
+        if status is not None and status.degraded and self.quality.settings.hold_fsm \
+                and self.mode == "fsm" and len(t):
+            # hold: the FSM gets no sample, and is told the time so that it stalls into Hold
+            now = float(t[-1])
+            for e in self.fsm.tick(now + self.fsm.config.stall_timeout_s):
+                events.append(e)
+                commands += sched.stop(e.t)
+        elif self.mode == "fsm":
             step = self.fsm.step
             ts = t.tolist()
             for ti, ci in zip(ts, est.cc.tolist()):
-                out = step(ti, ci)
+                try:
+                    out = step(ti, ci)
+                except EmgInputError:
+                    # a sample the FSM refuses (time not finite / not increasing; the source
+                    # boundary repairs stamps, so this is a second line): skipped and counted,
+                    # the rest of the chunk and its events go on (they used to be lost)
+                    self.refused_samples += 1
+                    continue
                 if out:
                     for e in out:
                         events.append(e)
@@ -99,7 +125,7 @@ class ProgrammingSession:
         commands += sched.poll(now)
         self._send(commands)
         self.events.extend(events)
-        return TickResult(t, env, est, events, commands)
+        return TickResult(t, env, est, events, commands, status)
 
     def idle(self, now: float) -> TickResult | None:
         """No chunk arrived by ``now`` (s on the sample clock): stall detection."""

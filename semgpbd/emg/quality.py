@@ -1,0 +1,182 @@
+"""Online sEMG signal-quality monitor: is the CC estimate trustworthy right now?
+
+The estimator (seed 001 eqs. 8-11) trusts that the RMS envelope is muscle activity explained
+by the two calibrated synergies. Real armbands break that in ways the monitor can see from
+the samples alone (pure, clock-free: times are sample times):
+
+- **saturation** — the amplifier/ADC clips: samples pile up at the running extreme of a
+  channel (or at the known full scale). A clipped envelope under-reads, and a clipped
+  artefact reads as activity, so the FSM is held.
+- **unexplained envelope** — the envelope is active (above the relaxed floor) but the two
+  synergies do not explain it: the relative residual ``‖E − M U‖ / ‖E‖`` of the non-negative
+  least-squares fit (U = max(0, M⁺E), seed 001 eq. 8) is far above what the calibration
+  left. Short bursts are artefacts (motion, cable, electrode pop: the FSM is held);
+  a residual that stays high over active periods means the armband moved (shift/rotation):
+  a ``recalibrate`` event.
+
+:class:`QualityMonitor` is fed each chunk after the filters; :meth:`QualityMonitor.update`
+returns a :class:`QualityStatus`. The runtime (:mod:`semgpbd.runtime.session`) holds the
+programming FSM while ``degraded`` is true (the FSM's own Hold state: nothing is programmed,
+a half-done request is abandoned) and reports the events.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from semgpbd.emg.calibration import Calibration
+
+__all__ = ["QualitySettings", "QualityStatus", "QualityMonitor"]
+
+
+def _finite(name: str, v: Any, lo: float, hi: float) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ValueError(f"quality.{name} must be a number in [{lo}, {hi}], got {v!r}")
+    f = float(v)
+    if not (math.isfinite(f) and lo <= f <= hi):  # NaN fails closed here
+        raise ValueError(f"quality.{name} must be a finite number in [{lo}, {hi}], got {v!r}")
+    return f
+
+
+@dataclass(frozen=True)
+class QualitySettings:
+    """Thresholds of the monitor (the ``[quality]`` config section; see docs/robustness.md)."""
+
+    #: hold the FSM while the signal is degraded (false: report only)
+    hold_fsm: bool = True
+    #: window (s) over which clipping is counted
+    clip_window_s: float = 0.2
+    #: share of a window's samples at the channel's extreme that counts as clipping
+    clip_fraction: float = 0.02
+    #: relative synergy residual above which an active envelope is "unexplained"
+    max_residual: float = 0.45
+    #: activity (envelope norm / the calibrated stiffened norm) below which the residual is
+    #: not judged (relaxed: the envelope is the noise floor)
+    min_activity: float = 0.15
+    #: seconds of active, unexplained envelope (within the last ``shift_window_s``) that
+    #: trigger a recalibrate event
+    shift_after_s: float = 3.0
+    shift_window_s: float = 10.0
+    #: degraded state is kept this long (s) after the last bad chunk
+    hold_s: float = 0.3
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.hold_fsm, bool):
+            raise ValueError(f"quality.hold_fsm must be true or false, got {self.hold_fsm!r}")
+        _finite("clip_window_s", self.clip_window_s, 0.01, 10.0)
+        _finite("clip_fraction", self.clip_fraction, 1e-4, 1.0)
+        _finite("max_residual", self.max_residual, 0.01, 1.0)
+        _finite("min_activity", self.min_activity, 0.0, 10.0)
+        _finite("shift_after_s", self.shift_after_s, 0.1, 3600.0)
+        _finite("shift_window_s", self.shift_window_s, self.shift_after_s, 3600.0)
+        _finite("hold_s", self.hold_s, 0.0, 60.0)
+
+    @classmethod
+    def from_config(cls, section: dict | None) -> "QualitySettings":
+        section = section or {}
+        names = {f.name for f in fields(cls)}
+        unknown = set(section) - names
+        if unknown:
+            raise ValueError(f"unknown [quality] key(s): {', '.join(sorted(unknown))}")
+        return cls(**{k: section[k] for k in names if k in section})
+
+
+@dataclass
+class QualityStatus:
+    """The monitor's verdict for one chunk."""
+
+    degraded: bool
+    reasons: list[str] = field(default_factory=list)
+    residual: float = 0.0
+    recalibrate: bool = False  # true on the chunk that raised the recalibrate event
+    events: list[dict[str, Any]] = field(default_factory=list)
+
+
+class QualityMonitor:
+    """See the module docstring. ``full_scale_v``: the source's ADC range, if known."""
+
+    def __init__(self, calibration: Calibration, settings: QualitySettings | None = None, *,
+                 full_scale_v: float | None = None) -> None:
+        self.settings = settings or QualitySettings()
+        self.cal = calibration
+        fs = float(calibration.sample_rate)
+        self.fs = fs
+        M = np.asarray(calibration.synergies, dtype=float)
+        self._M = M
+        self._pinv_t = np.linalg.pinv(M).T
+        # envelope norm of the calibrated stiffened contraction (both drives at k)
+        self._ref = float(np.linalg.norm(M @ np.array([calibration.k_ext, calibration.k_flex])))
+        self.full_scale_v = None if full_scale_v is None else float(full_scale_v)
+        self._win = max(4, int(round(self.settings.clip_window_s * fs)))
+        self._buf = np.zeros((0, calibration.channels))
+        self._bad_until = -math.inf
+        self._degraded = False
+        self._active_bad: list[tuple[float, float]] = []  # (t, seconds) of unexplained activity
+        self.degraded_s = 0.0
+        self.recalibrate_count = 0
+        self._recal_pending = False
+        self.events: list[dict[str, Any]] = []
+
+    # ----------------------------------------------------------------------------------------
+    def _clipped(self, raw: np.ndarray) -> list[int]:
+        buf = np.concatenate((self._buf, np.abs(raw)), axis=0)
+        self._buf = buf[-self._win:]
+        b = self._buf
+        if b.shape[0] < self._win // 2:
+            return []
+        if self.full_scale_v is not None:
+            at = np.count_nonzero(b >= 0.999 * self.full_scale_v, axis=0)
+        else:
+            peak = b.max(axis=0)
+            at = np.count_nonzero(b >= 0.999 * peak, axis=0) * (peak > 0)
+        lim = max(3, self.settings.clip_fraction * b.shape[0])
+        return [int(c) for c in np.flatnonzero(at >= lim)]
+
+    def update(self, t: np.ndarray, raw: np.ndarray, envelope: np.ndarray) -> QualityStatus:
+        """Judge one chunk: sample times ``t`` [n] (s), raw [n, L] and envelope [n, L] (V)."""
+        s = self.settings
+        n = len(t)
+        if n == 0:
+            return QualityStatus(self._degraded)
+        t_end = float(t[-1])
+        dt = n / self.fs
+        reasons: list[str] = []
+        events: list[dict[str, Any]] = []
+        clipped = self._clipped(np.asarray(raw, dtype=float))
+        if clipped:
+            reasons.append(f"saturation on channel(s) {', '.join(map(str, clipped))}")
+        # synergy residual over the chunk (its mean envelope: the RMS is smooth within a chunk)
+        e = np.asarray(envelope, dtype=float).mean(axis=0)
+        u = np.maximum(e @ self._pinv_t, 0.0)
+        norm = float(np.linalg.norm(e))
+        residual = float(np.linalg.norm(e - self._M @ u) / norm) if norm > 0 else 0.0
+        active = norm >= s.min_activity * self._ref
+        if active and not residual <= s.max_residual:  # NaN fails closed
+            reasons.append(f"envelope not explained by the synergies (residual {residual:.2f})")
+            self._active_bad.append((t_end, dt))
+        self._active_bad = [(ti, d) for ti, d in self._active_bad if ti > t_end - s.shift_window_s]
+        recal = False
+        if sum(d for _, d in self._active_bad) >= s.shift_after_s and not self._recal_pending:
+            self._recal_pending = recal = True
+            self.recalibrate_count += 1
+            events.append({"t": t_end, "kind": "recalibrate",
+                           "reason": "the envelope has stayed unexplained by the calibrated synergies "
+                                     f"for {s.shift_after_s:g} s of activity: the armband moved or the "
+                                     "skin contact changed; recalibrate"})
+        if not self._active_bad:
+            self._recal_pending = False
+        if reasons:
+            self._bad_until = t_end + s.hold_s
+        degraded = t_end < self._bad_until
+        if degraded != self._degraded:
+            events.append({"t": t_end, "kind": "signal_degraded" if degraded else "signal_ok",
+                           "reason": "; ".join(reasons) if degraded else ""})
+            self._degraded = degraded
+        if degraded:
+            self.degraded_s += dt
+        self.events.extend(events)
+        return QualityStatus(degraded, reasons, residual, recal, events)

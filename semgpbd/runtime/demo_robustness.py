@@ -1,0 +1,438 @@
+"""``semgpbd demo robustness``: the sEMG pipeline under real-world conditions (issue 13).
+
+For every condition of the simulated armband (``emg/sim``: motion artefacts, baseline, sweat,
+shift, fatigue, ..., see :func:`conditions`) at severity ``none`` / ``typical`` / ``severe``,
+and for all of them at once (``all``), one simulated subject (same seed: the same person)
+wears the armband for one continuous stream and:
+
+1. **calibrates** with the protocol (seed 001 §2.4) through the runtime's own
+   :func:`~semgpbd.runtime.calibrate.calibrate_source` — accepted (with its grade) or refused;
+2. **programs** three actions by co-contraction at known times, open loop (gripper by a short
+   stiffening, compliance by a long one, gripper again: seed 000 §II-D, Fig. 3); an expected
+   action that does not happen in its window is *missed*, any other action is *wrong*;
+3. **guides** the robot for 60 s with no intent to program (the grip on the handle and the
+   natural co-activation wander, the forearm accelerates with the arm): every Programming
+   Request there is a *false request* (reported per minute);
+4. **tracks** a staircase of commanded co-contraction levels at several hand closures: the CC
+   error is the median of |CC − commanded| over the settled samples (CC = min of the two
+   normalised activations, seed 000 eq. 5 / seed 001 eq. 11).
+
+The session is the runtime core (:class:`~semgpbd.runtime.session.ProgrammingSession`:
+filters → estimator → FSM), with the signal-quality monitor of :mod:`semgpbd.emg.quality`
+when ``mitigations`` is on; a session in which the monitor held the FSM or asked for a
+recalibration is reported ``degraded``. Everything is seeded and runs in sample time.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from semgpbd.config import Config
+from semgpbd.emg.calibration import Calibration, CalibrationSettings
+from semgpbd.emg.notch_highpass_rms import FilterSpec
+from semgpbd.emg.protocol import CalibrationProtocol
+from semgpbd.errors import CalibrationError
+
+__all__ = ["SEVERITIES", "Condition", "conditions", "condition", "RunResult", "run_condition",
+           "run_robustness", "plot_robustness", "session_script", "TARGETS"]
+
+SEVERITIES = ("none", "typical", "severe")
+
+#: issue 13's targets at typical severity
+TARGETS = {"cc_mae": 0.10, "false_requests_per_min": 0.1, "missed_actions": 0}
+
+#: the programming actions of the scripted session, in order
+EXPECTED_ACTIONS = ("gripper", "compliance", "gripper")
+
+
+# -- conditions -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Condition:
+    """One real-world condition: the options of the simulated armband (``emg/sim``) at each
+    severity, on top of the clean armband (``conditions = "none"``)."""
+
+    name: str
+    meaning: str
+
+    def options(self, severity: str) -> dict[str, Any]:
+        """``emg/sim`` options for ``severity`` (``none``: the clean armband)."""
+        from semgpbd_sim import emg_conditions as ec
+
+        if severity not in SEVERITIES:
+            raise ValueError(f"severity must be one of {', '.join(SEVERITIES)}, got {severity!r}")
+        if severity == "none":
+            return {"conditions": "none"}
+        if self.name == "all":
+            return {"conditions": severity}
+        return {"conditions": "none", **ec.condition_options(self.name, severity)}
+
+
+def _conditions() -> tuple[Condition, ...]:
+    """Every condition of the simulated armband, then ``all`` (every one at that severity)."""
+    from semgpbd_sim import emg_conditions as ec
+
+    out = []
+    for name in ec.CONDITIONS:
+        opts = ec.CONDITION_OPTIONS[name]
+        meaning = "; ".join(f"{o} [{ec.OPTION_SPECS[o][0]}]: {ec.OPTION_SPECS[o][3]}" for o in opts)
+        out.append(Condition(name, meaning))
+    out.append(Condition("all", "every condition at once (the typical preset is the default of emg/sim)"))
+    return tuple(out)
+
+
+def conditions() -> tuple[Condition, ...]:
+    """The battery's condition table (from the simulated armband's condition options)."""
+    return _conditions()
+
+
+def condition(name: str) -> Condition:
+    table = _conditions()
+    for c in table:
+        if c.name == name:
+            return c
+    raise ValueError(f"unknown condition {name!r}; known: {', '.join(c.name for c in table)}")
+
+
+# -- the scripted session ---------------------------------------------------------------------
+def _clipped_script_class():
+    from semgpbd_sim.subject import SubjectScript
+
+    class ClippedScript(SubjectScript):
+        """A SubjectScript whose trajectory is clipped to [0, 1]: the sum of raised-cosine steps
+        can round to -2e-15 where a level returns to 0, which the armband refuses."""
+
+        def trajectory(self, t):
+            c, k = super().trajectory(t)
+            return np.clip(c, 0.0, 1.0), np.clip(k, 0.0, 1.0)
+
+    return ClippedScript
+
+
+def _ClippedScript(*args, **kw):
+    return _clipped_script_class()(*args, **kw)
+
+
+@dataclass(frozen=True)
+class SessionPlan:
+    """Segment boundaries (s from the session start) of :func:`session_script`."""
+
+    script: Any
+    programming: tuple[float, float]
+    actions: tuple[tuple[str, float, float], ...]  # (kind, window start, window end)
+    guiding: tuple[float, float]
+    tracking: tuple[float, float]
+    holds: tuple[tuple[float, float, float], ...]  # (t0, t1, commanded cc) scored for CC error
+    motion: tuple[float, float]                    # the arm moves (motion artefacts) in here
+
+    @property
+    def duration(self) -> float:
+        return float(self.script.duration)
+
+
+def session_script(seed: int, *, guiding_s: float = 60.0, stiff_cc: float = 0.9,
+                   relaxed_cc: float = 0.03, closure: float = 0.5) -> SessionPlan:
+    """Programming (3 actions, known times) → hand-guiding without intent → CC staircase.
+
+    The operator stiffens to ``stiff_cc`` and relaxes to ``relaxed_cc`` (the virtual
+    operator's defaults, plugins/semgpbd_sim/operator.py). Guiding: the grip on the handle
+    (closure 0.3-0.8) and the co-activation of holding a moving arm (0-0.3) wander smoothly,
+    seeded.
+    """
+    from semgpbd_sim.subject import SubjectScript, Target
+
+    targets: list[Target] = []
+    t = 0.0
+
+    def hold(dur: float, c: float, k: float, label: str) -> float:
+        nonlocal t
+        targets.append(Target(t, t + dur, c, k, label))
+        t += dur
+        return t
+
+    hold(1.0, closure, relaxed_cc, "rest")
+    p0 = t
+    actions = []
+    for kind in EXPECTED_ACTIONS:
+        a0 = t
+        hold(1.6, closure, stiff_cc, "request")
+        hold(1.6, closure, relaxed_cc, "enter mode")
+        hold(0.4 if kind == "gripper" else 1.7, closure, stiff_cc, kind)
+        hold(1.8, closure, relaxed_cc, "rest")
+        actions.append((kind, a0, t))
+    p1 = t
+    rng = np.random.default_rng([int(seed), 0x6D1])
+    g0 = t
+    n_moves = max(1, int(round(guiding_s / 2.0)))
+    for _ in range(n_moves):
+        hold(guiding_s / n_moves, float(rng.uniform(0.3, 0.8)), float(rng.uniform(0.0, 0.3)), "guide")
+    g1 = t
+    hold(1.0, closure, relaxed_cc, "rest")
+    t0 = t
+    holds = []
+    for c, k in ((0.5, 0.0), (0.5, 0.25), (0.5, 0.5), (0.5, 0.75), (0.5, 1.0), (0.2, 0.5),
+                 (0.8, 0.5), (0.2, 0.0), (0.8, 0.0), (0.8, 0.25)):
+        a = t
+        hold(1.5, c, k, "track")
+        holds.append((a + 0.5, a + 1.5, k))  # transition 0.2 s + RMS window 0.2 s + margin
+    t1 = t
+    script = _ClippedScript("robustness", tuple(targets), 0.2)
+    return SessionPlan(script, (p0, p1), tuple(actions), (g0, g1), (t0, t1), tuple(holds), (g0, g1))
+
+
+# -- one run ------------------------------------------------------------------------------------
+@dataclass
+class RunResult:
+    calibration: dict[str, Any]
+    cc_mae: float | None = None
+    false_requests_per_min: float | None = None
+    missed_actions: int | None = None
+    wrong_actions: int | None = None
+    degraded: bool = False
+    degraded_s: float = 0.0
+    recalibrate_events: int = 0
+    events: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def outcome(self) -> str:
+        if self.calibration.get("status") == "refused":
+            return "refused"
+        return "degraded" if self.degraded else "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"cc_mae": self.cc_mae, "false_requests_per_min": self.false_requests_per_min,
+                "missed_actions": self.missed_actions, "wrong_actions": self.wrong_actions,
+                "calibration": self.calibration, "outcome": self.outcome, "degraded": self.degraded,
+                "degraded_s": self.degraded_s, "recalibrate_events": self.recalibrate_events}
+
+
+def _grade(cal: Calibration) -> str:
+    g = getattr(cal, "grade", None)
+    if g is None:
+        g = cal.quality.get("grade") if isinstance(cal.quality, dict) else None
+    return str(g) if g is not None else "accepted"
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (bool, str)) or v is None:
+        return v
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        f = float(v)
+        return round(f, 4) if math.isfinite(f) else None
+    return str(v)
+
+
+#: samples per read from the simulated armband (50 ms packets: the motor-unit model's cost
+#: is mostly per call, and the pipeline gives the same output whatever the chunking)
+CHUNK = 50
+
+
+def run_condition(cond: Condition, severity: str, *, cfg: Config, seed: int, fs: float = 1000.0,
+                  guiding_s: float = 60.0, mitigations: bool = True) -> RunResult:
+    """One subject, one stream: calibration, then the scripted session, under the condition."""
+    from semgpbd.emg.quality import QualityMonitor, QualitySettings
+    from semgpbd.runtime.calibrate import calibrate_source
+    from semgpbd.runtime.session import ProgrammingSession, session_parts_from_config
+    from semgpbd_sim.emg_source import SimEmgSource
+
+    protocol = CalibrationProtocol.from_config(cfg.section("calibration"))
+    settings = CalibrationSettings.from_config(cfg.section("calibration"), cfg.section("estimator"), seed)
+    spec = FilterSpec.from_config(cfg.section("emg"), fs)
+    src = SimEmgSource(sample_rate=fs, chunk_size=CHUNK, realtime=False, seed=seed,
+                       mains_hz=spec.mains_hz, **cond.options(severity))
+    with src:
+        try:
+            cal, _rec = calibrate_source(src, protocol=protocol, spec=spec, settings=settings)
+        except CalibrationError as exc:
+            return RunResult(calibration={"status": "refused", "grade": "refused", "reason": str(exc)})
+        summary = {"status": "accepted", "grade": _grade(cal), "quality": _jsonable(cal.quality)}
+
+        plan = session_script(seed, guiding_s=guiding_s)
+        parts = session_parts_from_config(cfg)
+        monitor = None
+        if mitigations:
+            qsec = cfg.data.get("quality", {})
+            monitor = QualityMonitor(cal, QualitySettings.from_config(qsec), full_scale_v=src.full_scale_v)
+        sess = ProgrammingSession(cal, spec=spec, mode="fsm", fsm=parts["fsm"], patterns=parts["patterns"],
+                                  quality=monitor)
+        src.set_script(plan.script)
+        drive = getattr(src, "set_artefact_drive", None)
+        if callable(drive):
+            drive(_guiding_acceleration(plan, seed))
+        need = int(math.ceil(plan.duration * fs))
+        cc_t, cc_v = [], []
+        src.start()
+        try:
+            have = 0
+            while have < need:
+                ch = src.read(timeout=2.0)
+                if not len(ch):
+                    continue
+                t = (ch.sequence + np.arange(len(ch))) / fs  # sample time since the session start
+                res = sess.process(t, np.asarray(ch.data))
+                cc_t.append(t)
+                cc_v.append(res.estimate.cc)
+                have = ch.sequence + len(ch)
+        finally:
+            src.stop()
+    t_all = np.concatenate(cc_t)
+    cc_all = np.concatenate(cc_v)
+    out = RunResult(calibration=summary)
+    errs = [np.abs(cc_all[(t_all >= a) & (t_all < b)] - k) for a, b, k in plan.holds]
+    out.cc_mae = float(np.median(np.concatenate(errs)))
+    ev = sess.events
+    out.events = [e.to_dict() for e in ev] + list(sess.quality_events)
+    missed = wrong = 0
+    for kind, a, b in plan.actions:
+        acts = [e.kind for e in ev if a <= e.t < b and e.kind in ("gripper", "compliance")]
+        if kind not in acts:
+            missed += 1
+        wrong += sum(1 for k_ in acts if k_ != kind) + max(0, acts.count(kind) - 1)
+    # an action while guiding programs the robot wrongly too
+    g0, g1 = plan.guiding
+    wrong += sum(1 for e in ev if e.kind in ("gripper", "compliance") and g0 <= e.t < g1)
+    out.missed_actions, out.wrong_actions = missed, wrong
+    req = sum(1 for e in ev if e.kind == "request" and g0 <= e.t < g1)
+    out.false_requests_per_min = float(req / ((g1 - g0) / 60.0))
+    if monitor is not None:
+        out.degraded_s = float(monitor.degraded_s)
+        out.recalibrate_events = int(monitor.recalibrate_count)
+        out.degraded = bool(out.degraded_s > 0.0 or out.recalibrate_events > 0)
+    return out
+
+
+def _guiding_acceleration(plan: SessionPlan, seed: int):
+    """Forearm acceleration (m/s², [n, 3]) of a person guiding the arm: minimum-jerk reaches
+    of 0.1-0.3 m lasting 1-2 s during the guiding segment, still elsewhere."""
+    rng = np.random.default_rng([int(seed), 0xACC])
+    g0, g1 = plan.guiding
+    moves = []
+    t = g0
+    while t < g1 - 1.0:
+        dur = float(rng.uniform(1.0, 2.0))
+        dist = float(rng.uniform(0.1, 0.3))
+        d = rng.normal(size=3)
+        moves.append((t, dur, dist * d / np.linalg.norm(d)))
+        t += dur + float(rng.uniform(0.2, 1.0))
+
+    def accel(ts) -> np.ndarray:
+        tt = np.asarray(ts, dtype=float)
+        out = np.zeros(tt.shape + (3,))
+        for t0, dur, vec in moves:
+            tau = (tt - t0) / dur
+            m = (tau >= 0) & (tau <= 1)
+            if m.any():
+                x = tau[m]
+                # minimum jerk: s(τ) = 10τ³ − 15τ⁴ + 6τ⁵, s'' = (60τ − 180τ² + 120τ³) / T²
+                out[m] += ((60 * x - 180 * x ** 2 + 120 * x ** 3) / dur ** 2)[:, None] * vec
+        return out
+
+    return accel
+
+
+def _meets(r: RunResult, severity: str) -> bool:
+    if severity == "severe":
+        # refused, or reported degraded, and never programmed wrongly
+        return r.outcome in ("refused", "degraded") and not (r.wrong_actions or 0)
+    if r.outcome == "refused":
+        return False
+    return (r.cc_mae is not None and r.cc_mae <= TARGETS["cc_mae"]
+            and (r.false_requests_per_min or 0.0) <= TARGETS["false_requests_per_min"]
+            and r.missed_actions == 0 and r.wrong_actions == 0)
+
+
+def run_robustness(cfg: Config, *, seed: int | None = None, conditions: list[str] | None = None,
+                   severities: tuple[str, ...] = SEVERITIES, guiding_s: float = 60.0,
+                   mitigations: bool = True,
+                   progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """The battery; returns the JSON document (``conditions.<name>.<severity>.{...}``)."""
+    say = progress or (lambda _m: None)
+    seed = int(cfg.get("session.seed") if seed is None else seed)
+    conds = [condition(n) for n in conditions] if conditions else list(_conditions())
+    kind, backend, opts = cfg.device("emg")
+    fs = float(opts.get("sample_rate", 1000.0)) if backend == "sim" else 1000.0
+    none_result: RunResult | None = None
+    doc: dict[str, Any] = {"demo": "robustness", "seed": seed, "sample_rate": fs,
+                           "mitigations": mitigations, "guiding_s": guiding_s, "targets": TARGETS,
+                           "conditions": {}}
+    for cond in conds:
+        per: dict[str, Any] = {}
+        for sev in severities:
+            if sev == "none" and none_result is not None:
+                r = none_result  # the clean armband: one run serves every condition
+            else:
+                say(f"{cond.name} / {sev}: calibration, programming, guiding, CC staircase")
+                r = run_condition(cond, sev, cfg=cfg, seed=seed, fs=fs, guiding_s=guiding_s,
+                                  mitigations=mitigations)
+                if sev == "none":
+                    none_result = r
+            d = r.to_dict()
+            d["meets_target"] = _meets(r, "typical" if sev == "none" else sev)
+            d["options"] = _jsonable(cond.options(sev))
+            per[sev] = d
+            say(f"  {cond.name} / {sev}: {_line(d)}")
+        doc["conditions"][cond.name] = {"meaning": cond.meaning, **per}
+    doc["all_targets_met"] = all(v[s]["meets_target"] for v in doc["conditions"].values()
+                                 for s in severities if s in v)
+    return doc
+
+
+def _line(d: dict[str, Any]) -> str:
+    def f(v, spec):
+        return "-" if v is None else format(v, spec)
+    cal = d["calibration"]
+    return (f"calibration {cal.get('status')} ({cal.get('grade')}), cc_mae {f(d['cc_mae'], '.3f')}, "
+            f"false requests/min {f(d['false_requests_per_min'], '.2f')}, missed {f(d['missed_actions'], 'd')}, "
+            f"wrong {f(d['wrong_actions'], 'd')}, {d['outcome']}")
+
+
+def plot_robustness(doc: dict[str, Any], path: str | Path) -> Path:
+    """CC error (and refusal / degradation marks) against severity, one line per condition."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from semgpbd.storage.atomic import write_bytes_atomic
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    sevs = [s for s in SEVERITIES]
+    x = np.arange(len(sevs))
+    for i, (name, per) in enumerate(doc["conditions"].items()):
+        col = f"C{i % 10}"
+        ys = [per.get(s, {}).get("cc_mae") for s in sevs]
+        fr = [per.get(s, {}).get("false_requests_per_min") for s in sevs]
+        axes[0].plot(x, [np.nan if y is None else y for y in ys], "-o", color=col, label=name)
+        axes[1].plot(x, [np.nan if y is None else y for y in fr], "-o", color=col, label=name)
+        for j, s in enumerate(sevs):
+            o = per.get(s, {}).get("outcome")
+            if o == "refused":
+                axes[0].plot(x[j], 0.0, "x", color=col, ms=10, mew=2)
+            elif o == "degraded":
+                axes[0].plot(x[j], ys[j] if ys[j] is not None else 0.0, "s", mfc="none", color=col, ms=11)
+    axes[0].axhline(TARGETS["cc_mae"], ls="--", color="0.5", lw=1)
+    axes[0].set_ylabel("CC error, median |CC − commanded|")
+    axes[1].axhline(TARGETS["false_requests_per_min"], ls="--", color="0.5", lw=1)
+    axes[1].set_ylabel("false programming requests / min (guiding)")
+    for a in axes:
+        a.set_xticks(x, sevs)
+        a.set_xlabel("severity")
+    axes[0].legend(fontsize=7, ncol=2)
+    fig.suptitle("sEMG robustness battery (x: calibration refused, □: session reported degraded; "
+                 f"mitigations {'on' if doc.get('mitigations') else 'off'})", fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    return write_bytes_atomic(path, buf.getvalue())
