@@ -51,6 +51,11 @@ def _type_name(t: type) -> str:
             list: "array", tuple: "array", type(None): "nothing"}.get(t, t.__name__)
 
 
+def _a(noun: str) -> str:
+    """``noun`` with its indefinite article ("an integer", "a number")."""
+    return ("an " if noun[:1] in "aeiou" else "a ") + noun
+
+
 def _type_ok(value: Any, expected: type) -> bool:
     if expected in (list, tuple):  # TOML arrays arrive as lists; a tuple default takes one
         return isinstance(value, (list, tuple))
@@ -93,8 +98,8 @@ def _validate(data: dict, schema: dict, prefix: str, path: str | None, *, top: b
                                   f"got {value!r}", key=dotted, path=path)
             _validate(value, expected, dotted + ".", path)
         elif not _type_ok(value, type(expected)):
-            raise ConfigError(f"config key '{dotted}' in {_where(path)} must be a "
-                              f"{_type_name(type(expected))} (like {expected!r}), got {value!r}",
+            raise ConfigError(f"config key '{dotted}' in {_where(path)} must be "
+                              f"{_a(_type_name(type(expected)))} (like {expected!r}), got {value!r}",
                               key=dotted, path=path)
 
 
@@ -106,8 +111,8 @@ def _validate_device(prefix: str, entry: Any, path: str | None) -> None:
         if key not in _DEVICE_KEYS:
             raise _unknown(f"{prefix}.{key}", [f"{prefix}.{k}" for k in _DEVICE_KEYS], path)
         if not _type_ok(value, _DEVICE_KEYS[key]):
-            raise ConfigError(f"config key '{prefix}.{key}' in {_where(path)} must be a "
-                              f"{_type_name(_DEVICE_KEYS[key])}, got {value!r}",
+            raise ConfigError(f"config key '{prefix}.{key}' in {_where(path)} must be "
+                              f"{_a(_type_name(_DEVICE_KEYS[key]))}, got {value!r}",
                               key=f"{prefix}.{key}", path=path)
         if key == "kind" and value not in KINDS:
             near = _nearest(value, list(KINDS))
@@ -351,8 +356,8 @@ def check_options(cls: type, options: dict[str, Any], where: str, path: str | No
             allowed = (type(default),)
         if allowed is not None and not any(_type_ok(value, t) for t in allowed):
             like = f" (like {default!r})" if has_default else ""
-            raise ConfigError(f"config key '{where}.{key}' in {_where(path)} must be a "
-                              f"{' or '.join(_type_name(t) for t in allowed)}{like}, got {value!r}",
+            raise ConfigError(f"config key '{where}.{key}' in {_where(path)} must be "
+                              f"{' or '.join(_a(_type_name(t)) for t in allowed)}{like}, got {value!r}",
                               key=f"{where}.{key}", path=path)
     missing = [n for n in valid if params[n].default is inspect.Parameter.empty and n not in options]
     if missing:

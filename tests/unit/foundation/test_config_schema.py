@@ -173,3 +173,28 @@ def test_explain_rows_and_unknown_key():
     assert {r["key"] for r in config_schema.explain_rows("replay")} >= {"replay.speed", "replay.max_force_n"}
     with pytest.raises(ConfigError, match="replay.max_force_n"):
         config_schema.explain_rows("replay.max_forse_n")
+
+
+@pytest.mark.parametrize("text", ["[calibration]\ncycles = 2.5\n", "[emg]\nhighpass_order = \"4\"\n",
+                                  "[devices.emg.options]\nchunk_size = 2.5\n"])
+def test_type_messages_use_the_right_article(tmp_path, text):
+    p = tmp_path / "lab.toml"
+    p.write_text(text, encoding="utf-8")
+    with pytest.raises(ConfigError) as ei:
+        load_config(str(p))
+        import semgpbd
+
+        semgpbd.create_device("emg", load_config(str(p)))
+    assert "a integer" not in str(ei.value) and "an integer" in str(ei.value), str(ei.value)
+
+
+def test_check_options_type_message_uses_the_right_article():
+    from semgpbd.config import check_options
+
+    class Dev:
+        def __init__(self, n: int = 1, rate: float = 2.0) -> None:
+            pass
+
+    with pytest.raises(ConfigError) as ei:
+        check_options(Dev, {"n": "x"}, "devices.x.options", None)
+    assert "must be an integer" in str(ei.value), str(ei.value)
