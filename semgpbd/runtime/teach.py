@@ -9,6 +9,14 @@ samples pose, joints, mode, CC-level and the programmed state at the session rat
 The loop is the same for real and simulated devices: it advances on the injected clock; a
 virtual operator (from a simulation plugin) acts once per tick when given. Buttons of the
 teleop input: 0 toggles kinesthetic/teleoperated, 1 ends the demonstration.
+
+No stream fault ends a session (issue 12 item 13): the EMG source boundary repairs stamps
+(journaled as ``stamps_repaired`` events); a chunk the source or the pipeline refuses (a
+protocol error, a lost link, NaN samples) is dropped, journaled as a ``stream_fault`` event
+(at most one a second per distinct message) and the tick counts as one without samples, so
+the FSM stalls into Hold and nothing is programmed while the stream is bad. How the
+demonstration ended (operator, button, time limit) is said on ``progress`` and is the
+journal's end record.
 """
 
 from __future__ import annotations
@@ -25,7 +33,7 @@ from semgpbd.drivers.arm import ArmMode, Pose, RobotArm
 from semgpbd.drivers.emg import EmgSource
 from semgpbd.drivers.gripper import Gripper
 from semgpbd.drivers.teleop import TeleopInput
-from semgpbd.errors import DeviceTimeoutError
+from semgpbd.errors import DeviceError, DeviceTimeoutError, EmgInputError
 from semgpbd.pbd.program import Program, Recorder
 from semgpbd.programming.fsm import Event
 from semgpbd.runtime.replay import GripperSettings
@@ -67,6 +75,9 @@ class TeachResult:
     events: list[Event] = field(default_factory=list)
     duration_s: float = 0.0
     ended_by: str = ""
+    #: EMG stamps repaired at the source boundary / chunks dropped for a stream fault
+    stamps_repaired: int = 0
+    stream_faults: int = 0
     trace_t: np.ndarray = field(default_factory=lambda: np.empty(0))
     trace_cc: np.ndarray = field(default_factory=lambda: np.empty(0))
 
@@ -112,6 +123,20 @@ def run_teach(*, arm: RobotArm, emg: EmgSource, session: ProgrammingSession, clo
     buttons_before: frozenset[int] = frozenset()
     ended_by = "time limit"
     k = 0
+    counts = {"stamps_repaired": 0, "stream_faults": 0, "refused": session.refused_samples}
+    last_fault: dict[str, Any] = {"msg": None, "t": -float("inf")}
+
+    def fault(t_now: float, exc: BaseException) -> None:
+        """A chunk lost to a stream fault: counted; journaled and said when new (or 1 s on)."""
+        counts["stream_faults"] += 1
+        msg = " ".join(str(exc).split())
+        if msg != last_fault["msg"] or t_now - last_fault["t"] >= 1.0:
+            last_fault.update(msg=msg, t=t_now)
+            if journal is not None:
+                journal.append_event(t_now - t0, "stream_fault", {
+                    "error": type(exc).__name__, "message": msg, "count": counts["stream_faults"]})
+            say(f"t {t_now - t0:6.2f} s  EMG stream fault ({type(exc).__name__}: {msg}); "
+                "the session goes on, nothing is programmed until the stream is back")
 
     def handle(res) -> None:
         """Record what one session step produced (a processed chunk or an idle tick): its FSM
@@ -162,6 +187,10 @@ def run_teach(*, arm: RobotArm, emg: EmgSource, session: ProgrammingSession, clo
                 except DeviceTimeoutError:
                     handle(session.idle(t))
                     break
+                except (DeviceError, EmgInputError) as exc:   # never ends the session
+                    fault(t, exc)
+                    handle(session.idle(t))
+                    break
                 n = len(chunk)
                 if n == 0:
                     # an empty chunk (EmgSource allows them) carries no samples and no time: skip
@@ -173,8 +202,25 @@ def run_teach(*, arm: RobotArm, emg: EmgSource, session: ProgrammingSession, clo
                         break
                     continue
                 empty_reads = 0
-                res = session.process(chunk.t, chunk.data)
+                if chunk.repaired:
+                    counts["stamps_repaired"] += chunk.repaired
+                    if journal is not None:
+                        journal.append_event(float(chunk.t[0]) - t0, "stamps_repaired", {
+                            "sequence": chunk.sequence, "repaired": chunk.repaired,
+                            "total": counts["stamps_repaired"]})
                 emg_due = float(chunk.t[-1]) + n / fs  # the next chunk (of this size) is due then
+                try:
+                    res = session.process(chunk.t, chunk.data)
+                except EmgInputError as exc:   # NaN/inf samples: this chunk is dropped
+                    fault(t, exc)
+                    handle(session.idle(t))
+                    break
+                if session.refused_samples != counts["refused"]:
+                    if journal is not None:
+                        journal.append_event(float(chunk.t[0]) - t0, "samples_refused", {
+                            "sequence": chunk.sequence,
+                            "refused": session.refused_samples - counts["refused"]})
+                    counts["refused"] = session.refused_samples
                 cc_last = float(res.estimate.cc[-1])
                 cc_t.append(chunk.t)
                 cc_v.append(res.estimate.cc)
@@ -223,7 +269,13 @@ def run_teach(*, arm: RobotArm, emg: EmgSource, session: ProgrammingSession, clo
                 break
     finally:
         emg.stop()
+    if ended_by == "time limit":   # issue 12 item 11: say it, the operator did not end it
+        say(f"t {k * dt:6.2f} s  the time limit of {settings.max_seconds:g} s ended the demonstration")
+    if getattr(journal, "record_end", None) is not None:
+        journal.record_end("complete", "time limit of %g s" % settings.max_seconds
+                           if ended_by == "time limit" else f"ended by the {ended_by}")
     program = rec.to_program({**(metadata or {}), "ended_by": ended_by})
     return TeachResult(program=program, events=list(session.events), duration_s=k * dt, ended_by=ended_by,
                        trace_t=np.concatenate(cc_t) - t0 if cc_t else np.empty(0),
-                       trace_cc=np.concatenate(cc_v) if cc_v else np.empty(0))
+                       trace_cc=np.concatenate(cc_v) if cc_v else np.empty(0),
+                       stamps_repaired=counts["stamps_repaired"], stream_faults=counts["stream_faults"])
