@@ -344,6 +344,10 @@ def cmd_demo(args) -> int:
         return _demo_compliance(args, cfg, out, say)
     if name == "grasp":
         return cmd_demo_grasp(args)
+    if name == "robustness":
+        from semgpbd.runtime.demo_robustness import cli_robustness
+
+        return cli_robustness(args, cfg, out, say, _emit)
     if name == "cc-sim":
         res = run_cc_sim(cfg, seed=args.seed, progress=say)
         png = plot_cc_sim(res, out / "cc_sim.png")
@@ -842,12 +846,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_stream)
 
     s = sub.add_parser("demo", parents=[common], help="run a demo (default: wiring)")
-    s.add_argument("name", nargs="?", choices=["wiring", "cc-sim", "compliance", "grasp"], default=None,
+    s.add_argument("name", nargs="?", choices=["wiring", "cc-sim", "compliance", "grasp", "robustness"],
+                   default=None,
                    help="wiring: seed 000's experiment end to end (default); "
                         "cc-sim: seed 000 Fig. 2 through the whole pipeline; "
                         "compliance: seed 001, continuous compliance on the Panda, 10 cyclic replays "
                         "and a run-time push; grasp: seed 002, the robotic hand regulating thumb "
-                        "force with vibrotactile feedback")
+                        "force with vibrotactile feedback; robustness: calibration, programming and "
+                        "guiding under each real-world sEMG condition at none/typical/severe")
     s.add_argument("--out", help="output directory (default semgpbd-out/<demo>)")
     s.add_argument("--seed", type=int, default=None, help="seed (default: session.seed from config)")
     s.add_argument("--subjects", type=_number(int, 1, 1000), default=None, help="virtual subjects (wiring: 10)")
@@ -857,6 +863,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=_number(int, 1, 256), default=None, help="wiring: worker processes (default: cores)")
     s.add_argument("--study-repetitions", type=_number(int, 1, 1000), default=10,
                    help="wiring: feedback-study repetitions per condition (seed 000 §IV-C: 10)")
+    s.add_argument("--conditions", default=None, metavar="A,B",
+                   help="robustness: only these conditions (comma-separated; default: all)")
+    s.add_argument("--no-mitigations", action="store_true",
+                   help="robustness: without the signal-quality monitor (the core alone)")
     s.set_defaults(func=cmd_demo)
 
     s = sub.add_parser("teach", parents=[common], help="demonstrate the task and save the program")

@@ -342,14 +342,18 @@ def _guiding_acceleration(plan: SessionPlan, seed: int):
 
 
 def _meets(r: RunResult, severity: str) -> bool:
-    if severity == "severe":
-        # refused, or reported degraded, and never programmed wrongly
-        return r.outcome in ("refused", "degraded") and not (r.wrong_actions or 0)
+    """Issue 13's targets. Typical: calibration accepted, cc_mae, false requests and missed
+    actions within :data:`TARGETS`, nothing programmed wrongly. Severe: the calibration
+    refuses, or nothing is programmed wrongly and the session either meets the typical
+    targets (the signal survived) or reports itself degraded (it did not, and said so)."""
+    ok = (r.outcome != "refused" and r.cc_mae is not None and r.cc_mae <= TARGETS["cc_mae"]
+          and (r.false_requests_per_min or 0.0) <= TARGETS["false_requests_per_min"]
+          and r.missed_actions == 0 and r.wrong_actions == 0)
+    if severity != "severe":
+        return ok
     if r.outcome == "refused":
-        return False
-    return (r.cc_mae is not None and r.cc_mae <= TARGETS["cc_mae"]
-            and (r.false_requests_per_min or 0.0) <= TARGETS["false_requests_per_min"]
-            and r.missed_actions == 0 and r.wrong_actions == 0)
+        return True
+    return not (r.wrong_actions or 0) and (ok or r.outcome == "degraded")
 
 
 def run_robustness(cfg: Config, *, seed: int | None = None, conditions: list[str] | None = None,
@@ -436,3 +440,52 @@ def plot_robustness(doc: dict[str, Any], path: str | Path) -> Path:
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
     return write_bytes_atomic(path, buf.getvalue())
+
+
+def cli_robustness(args, cfg: Config, out: Path, say: Callable[[str], None], emit) -> int:
+    """``semgpbd demo robustness [--json] [--out DIR] [--conditions A,B] [--no-mitigations]``."""
+    import time as _time
+
+    from semgpbd.errors import SemgpbdError
+    from semgpbd.storage.atomic import write_json_atomic
+
+    names = None
+    if getattr(args, "conditions", None):
+        names = [n.strip() for n in str(args.conditions).split(",") if n.strip()]
+        known = [c.name for c in _conditions()]
+        bad = [n for n in names if n not in known]
+        if bad or not names:
+            raise SemgpbdError(f"--conditions: unknown condition(s) {', '.join(bad) or '(none given)'}; "
+                             f"known: {', '.join(known)}")
+    started = _time.monotonic()  # wall time of the run, for the report only
+    doc = run_robustness(cfg, seed=getattr(args, "seed", None), conditions=names,
+                         mitigations=not getattr(args, "no_mitigations", False), progress=say)
+    doc["wall_s"] = round(_time.monotonic() - started, 1)
+    png = plot_robustness(doc, Path(out) / "robustness.png")
+    doc["png"] = str(png.resolve())
+    doc["json"] = str(write_json_atomic(Path(out) / "robustness.json", doc).resolve())
+
+    def human() -> None:
+        print(f"sEMG robustness battery (seed {doc['seed']}, mitigations "
+              f"{'on' if doc['mitigations'] else 'off'}, {doc['wall_s']:.0f} s)")
+        print(f"  {'condition':<12} {'severity':<8} {'calibration':<18} {'cc_mae':>7} {'false/min':>9} "
+              f"{'missed':>6} {'wrong':>5}  outcome   target")
+        for name, per in doc["conditions"].items():
+            for sev in SEVERITIES:
+                d = per.get(sev)
+                if d is None:
+                    continue
+                cal = d["calibration"]
+                calt = f"{cal.get('status')} ({cal.get('grade')})" if cal.get("status") == "accepted" \
+                    else "refused"
+
+                def f(v, spec):
+                    return "-" if v is None else format(v, spec)
+                print(f"  {name:<12} {sev:<8} {calt:<18} {f(d['cc_mae'], '.3f'):>7} "
+                      f"{f(d['false_requests_per_min'], '.2f'):>9} {f(d['missed_actions'], 'd'):>6} "
+                      f"{f(d['wrong_actions'], 'd'):>5}  {d['outcome']:<9} {'met' if d['meets_target'] else 'MISSED'}")
+        print(f"  all targets met: {'yes' if doc['all_targets_met'] else 'NO'}")
+        print(f"  figure: {doc['png']}")
+
+    emit(args, doc, human)
+    return 0
