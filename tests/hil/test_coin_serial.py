@@ -1,5 +1,9 @@
 """vibrotactile/coin-serial against its emulator on a real pty pair, with injected faults.
 
+Each test runs twice: against the Python emulator and against the device program, the
+bracelet firmware (``device_side/coin_bracelet``, its host build) as a process on its own pty
+behind a relay that applies the same faults (:class:`hil_fixtures.coin_serial.CoinDeviceProgram`).
+
 Every device call goes through ``hil_guard.call`` (a call still running after its limit is a
 hang; an exception that is not a semgpbd error is unhandled); the run's totals are printed in
 the terminal summary ("semgpbd HIL fixtures").
@@ -20,12 +24,42 @@ from semgpbd.errors import (DeviceError, DeviceFaultError, DeviceTimeoutError, N
 from semgpbd_vibro import coin_protocol as cp
 from semgpbd_vibro.coin_serial import CoinSerialVibrotactile
 
+from hil_fixtures.coin_serial import CoinBraceletEmulator, CoinDeviceProgram, firmware_command
+from hil_fixtures.pytest_plugin import _emulators
+
 TIMEOUT = 0.3  # s, per reply
 SLACK = 0.5    # s allowed beyond a timeout (loaded CI machines)
 LIMIT = TIMEOUT + SLACK
 
 FB2 = Pattern("FB#2", (Pulse(0.0, 0.25), Pulse(0.5, 0.25)))
 LONG = Pattern("long", (Pulse(0.0, 0.5, 0.8), Pulse(0.6, 0.5, 0.4)))
+
+
+DEVICES = ("python emulator", "device program")
+
+
+@pytest.fixture(scope="session")
+def firmware_host() -> list[str]:
+    """The firmware's host build (built here with make when missing or out of date)."""
+    return firmware_command("host")
+
+
+@pytest.fixture(params=DEVICES)
+def make_coin_bracelet(request):
+    """The plugin's factory, once per device: the emulator, then the firmware as a process."""
+    if request.param == "python emulator":
+        cls = CoinBraceletEmulator
+    else:
+        cmd = request.getfixturevalue("firmware_host")
+        def cls(**options):
+            return CoinDeviceProgram(cmd, **options)
+    yield from _emulators(request, cls, request.param)
+
+
+@pytest.fixture
+def make_coin_emulator(request):
+    """The Python emulator alone (for a simulated clock, which a process cannot follow)."""
+    yield from _emulators(request, CoinBraceletEmulator, "coin bracelet emulator")
 
 
 @pytest.fixture
@@ -71,9 +105,9 @@ def test_happy_path_every_command_reaches_the_motor(coin_bracelet, motor, hil_gu
     assert coin_bracelet.log[-1].action == "stop"  # closing stops the motor
 
 
-def test_the_emulator_reconstructs_the_motor_intensity(make_coin_bracelet):
+def test_the_emulator_reconstructs_the_motor_intensity(make_coin_emulator):
     clock = SimClock(0.0)
-    emu = make_coin_bracelet(clock=clock)
+    emu = make_coin_emulator(clock=clock)
     with CoinSerialVibrotactile(url=emu.url, timeout=TIMEOUT) as motor:
         motor.set_intensity(0.25)
         clock.advance(1.0)

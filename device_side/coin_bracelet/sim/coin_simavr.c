@@ -63,7 +63,8 @@ int main(int argc, char **argv)
     while (!g_stop && state != cpu_Done && state != cpu_Crashed) {
         state = avr_run(avr);
     }
-    uart_pty_stop(&pty);
+    /* no uart_pty_stop(): it interrupts its thread with SIGINT (our handler here) and then
+     * joins it, which can wait for ever; the pty closes with the process anyway */
     if (state == cpu_Crashed) {
         fprintf(stderr, "coin_simavr: the firmware crashed\n");
         return 1;
