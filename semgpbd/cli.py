@@ -16,6 +16,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from semgpbd.config import Config, load_config
+from semgpbd.runtime.output_paths import check_output_dir, check_output_file
+from semgpbd.runtime.preopen import check_roles
 from semgpbd.errors import ConfigError, SemgpbdError
 
 DEFAULT_CALIBRATION = "semgpbd-calibration.json"
@@ -145,6 +147,7 @@ def cmd_calibrate(args) -> int:
     from semgpbd.storage.calibration_file import save_calibration
 
     cfg = _config(args)
+    out = check_output_file(args.out, "--out")  # before the subject spends a protocol on it
     say = _progress(args)
     protocol = CalibrationProtocol.from_config(cfg.section("calibration"))
     settings = CalibrationSettings.from_config(cfg.section("calibration"), cfg.section("estimator"),
@@ -172,7 +175,6 @@ def cmd_calibrate(args) -> int:
         cal, rec = calibrate_source(emg, protocol=protocol, spec=spec, settings=settings,
                                     on_phase=on_phase)
         info = emg.info
-    out = Path(args.out)
     save_calibration(cal, out, created=_now_iso(),
                      source={"backend": f"{kind}/{backend}", "model": info.model, "serial": info.serial})
     doc = {"path": str(out.resolve()), "vaf": cal.vaf, "quality": cal.quality,
@@ -209,6 +211,8 @@ def cmd_monitor(args) -> int:
 
     cfg = _config(args)
     cal = load_calibration(args.calibration)
+    check_roles(cfg, ["emg"] if args.no_feedback else ["emg", "vibrotactile"])
+    _check_armband_fits(cfg, cal, args.calibration)  # before any device opens (item 8)
     parts = session_parts_from_config(cfg)
     kind, backend, _ = cfg.device("emg")
     overrides = _sim_options(cfg, "emg")
@@ -217,6 +221,7 @@ def cmd_monitor(args) -> int:
         overrides["realtime"] = True  # a person watching wants the simulated stream in real time
     with contextlib.ExitStack() as stack:
         emg = stack.enter_context(semgpbd.open_device("emg", cfg, **overrides))
+        _check_armband_fits(cfg, cal, args.calibration, emg)  # the stream may say otherwise
         vibro = None
         if not args.no_feedback and "vibrotactile" in cfg.roles():
             vibro = stack.enter_context(semgpbd.open_device("vibrotactile", cfg, clock=emg.clock))
@@ -232,15 +237,18 @@ def cmd_monitor(args) -> int:
         print(f"monitoring {kind}/{backend} for {args.seconds:g} s (calibration {args.calibration}, "
               f"programming mode {parts['mode']})")
         last = None
+        t0 = None  # the t column is time since the first report, not the armband's clock
         for item in stream:
+            if t0 is None:
+                t0 = item.t
             if isinstance(item, Event):
                 pat = f"  vibration {item.pattern}" if item.pattern else ""
-                print(("\r" if tty else "") + f"t {item.t:7.2f} s  {item.kind:<16} "
+                print(("\r" if tty else "") + f"t {item.t - t0:7.2f} s  {item.kind:<16} "
                       f"{item.from_state.value} -> {item.to_state.value}  gripper {item.gripper}, "
                       f"compliance {item.compliance}{pat}" + (" " * 10 if tty else ""))
                 continue
             s = item
-            line = (f"t {s.t:7.2f} s  CC [{_bar(s.cc, 0, 1)}] {s.cc:4.2f}  "
+            line = (f"t {s.t - t0:7.2f} s  CC [{_bar(s.cc, 0, 1)}] {s.cc:4.2f}  "
                     f"closure [{_bar(s.closure, -0.5, 0.5, 20)}] {s.closure:+5.2f}  {s.state}")
             if tty:
                 print("\r" + line, end="", flush=True)
@@ -337,7 +345,7 @@ def cmd_demo(args) -> int:
     cfg = _config(args)
     say = _progress(args)
     name = args.name or "wiring"
-    out = Path(args.out or f"semgpbd-out/{name}")
+    out = check_output_dir(args.out or f"semgpbd-out/{name}", "--out")
     if name == "wiring":
         return _demo_wiring(args, cfg, out, say)
     if name == "compliance":
@@ -417,6 +425,16 @@ def _calibration_for(cfg: Config, path: str, say) -> "Any":
     return cal
 
 
+def _check_armband_fits(cfg: Config, cal, cal_path: str, emg=None) -> None:
+    """CalibrationError unless ``cal`` fits the configured armband (``emg``: the opened one)."""
+    from semgpbd.runtime.armband_fit import check_calibration_fits, configured_armband
+
+    kind, backend, _ = cfg.device("emg")
+    shape = configured_armband(cfg) if emg is None else (emg.channels, emg.sample_rate)
+    if shape is not None:
+        check_calibration_fits(cal, *shape, calibration_path=str(cal_path), armband=f"{kind}/{backend}")
+
+
 def cmd_teach(args) -> int:
     import contextlib
 
@@ -431,8 +449,17 @@ def cmd_teach(args) -> int:
     from semgpbd.storage.program_file import save_program
 
     cfg = _config(args)
+    # everything an operator could lose a demonstration to is checked before it starts
+    check_output_file(args.out, "--out")
+    check_output_file(args.journal or journal_path_for(args.out, "teach"), "--journal")
+    for need in ("emg", "arm"):
+        if need not in cfg.roles():
+            raise ConfigError(f"teaching needs a '{need}' device; configure [devices.{need}]",
+                              key=f"devices.{need}", path=cfg.path)
+    check_roles(cfg, ["emg", "vibrotactile", "arm", "gripper", "teleop"])
     say = _progress(args)
     cal = _calibration_for(cfg, args.calibration, say)
+    _check_armband_fits(cfg, cal, args.calibration)  # before any device opens (item 8)
     parts = session_parts_from_config(cfg)
     seed = int(cfg.get("session.seed"))
     with contextlib.ExitStack() as stack:
@@ -442,6 +469,7 @@ def cmd_teach(args) -> int:
             if need not in devices:
                 raise SemgpbdError(f"teaching needs a '{need}' device; configure [devices.{need}]")
         emg = devices["emg"]
+        _check_armband_fits(cfg, cal, args.calibration, emg)  # the stream may say otherwise
         session = ProgrammingSession(cal, spec=FilterSpec.from_config(cfg.section("emg"), emg.sample_rate),
                                      vibro=None if args.no_feedback else devices.get("vibrotactile"), **parts)
         operator = get_plugin_manager().hook.semgpbd_make_operator(
@@ -524,6 +552,10 @@ def cmd_replay(args) -> int:
     from semgpbd.storage.program_file import load_program
 
     cfg = _config(args)
+    if args.speed is None:  # [replay] speed is the default; --speed overrides it (item 3)
+        args.speed = float(cfg.get("replay.speed"))
+    check_output_file(args.journal or journal_path_for(args.program, "replay"), "--journal")
+    check_roles(cfg, ["arm", "gripper"])
     say = _progress(args)
     program = load_program(args.program)
     if args.compliance != "program":
@@ -578,11 +610,15 @@ def cmd_replay(args) -> int:
             say(f"SAFETY STOP: {stop_reason}")
             journal.record_end("safety_stop", stop_reason)
         report = scene.report() if scene is not None else {}
-        journal.set_meta("result", {"completed": res.completed, "safety_stop": stop_reason,
-                                    "peak_force_n": res.peak_force_n, **report})
-    peak = max(res.peak_force_n, float(report.get("peak_force_n", 0.0)))
+        # one peak: the arm's, the one the force limit was checked against; the test-bed's
+        # own contact-force figure keeps its own name (docs/replay-safety.md)
+        scene_fields = {("scene_peak_force_n" if k == "peak_force_n" else k): v for k, v in report.items()}
+        journal.set_meta("result", {**scene_fields, "completed": res.completed, "safety_stop": stop_reason,
+                                    "peak_force_n": res.peak_force_n})
+    peak = res.peak_force_n
     success = res.completed and bool(report.get("success", True))
-    doc = {"success": success, "peak_force_n": peak, "inserted": report.get("inserted"),
+    doc = {"success": success, "peak_force_n": peak, "scene_peak_force_n": report.get("peak_force_n"),
+           "inserted": report.get("inserted"),
            "gates_passed": report.get("gates_passed"), "safety_stop": stop_reason,
            "completed": res.completed, "displaced_mm": [dx * 1000, dy * 1000],
            "compliance": args.compliance, "replay": res.to_dict(), "scene": report or None,
@@ -590,7 +626,8 @@ def cmd_replay(args) -> int:
 
     def human():
         print(f"replay {'SUCCEEDED' if success else 'FAILED'}: peak contact force {peak:.1f} N"
-              + (f", inserted {report.get('inserted')}, gates {report.get('gates_passed')}" if report else "")
+              + (f" (test-bed {report['peak_force_n']:.1f} N), inserted {report.get('inserted')}, "
+                 f"gates {report.get('gates_passed')}" if report else "")
               + (f"; stopped: {stop_reason}" if stop_reason else ""))
 
     _emit(args, doc, human)
@@ -670,7 +707,7 @@ def cmd_report(args) -> int:
     from semgpbd.runtime.report import build_report
 
     _config(args)
-    out = Path(args.out)
+    out = check_output_dir(args.out, "--out")
     doc = build_report([Path(p) for p in args.sessions], out, progress=_progress(args))
     doc = {**doc, "figures": {k: str(v) for k, v in doc.get("figures", {}).items()}}
 
@@ -809,6 +846,22 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+#: how far the simulated test-bed can move its insertion hole (it stays on the plate, clear of G4)
+MAX_DISPLACE_MM = 20.0
+
+
+def _mm_pair(text: str) -> str:
+    """argparse ``type`` of --displace-mm: two finite numbers in mm within ±MAX_DISPLACE_MM."""
+    try:
+        dx, dy = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"needs DX,DY in mm (e.g. 5,0), got {text!r}") from None
+    if not all(-MAX_DISPLACE_MM <= v <= MAX_DISPLACE_MM for v in (dx, dy)):  # NaN fails too
+        raise argparse.ArgumentTypeError(f"each of DX,DY must be a number of mm in "
+                                         f"[-{MAX_DISPLACE_MM:g}, {MAX_DISPLACE_MM:g}], got {text}")
+    return text
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     _add_global_options(common, after_command=True)
@@ -836,7 +889,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("stream", parents=[common],
                        help="publish the EMG source on the network (LSL): raw EMG, CC-level, FSM events")
     s.add_argument("--to", choices=["lsl"], default="lsl", help="where to (lsl: Lab Streaming Layer)")
-    s.add_argument("--seconds", type=float, default=None, help="stop after this much data (default: Ctrl-C)")
+    s.add_argument("--seconds", type=_number(float, 0.001, 86400.0), default=None,
+                   help="stop after this much data (default: Ctrl-C)")
     s.add_argument("--calibration", default=None,
                    help="also publish the CC-level (NAME-cc) and the FSM events (NAME-events)")
     s.add_argument("--name", default="semgpbd-emg", help="LSL stream name (default semgpbd-emg)")
@@ -855,7 +909,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "force with vibrotactile feedback; robustness: calibration, programming and "
                         "guiding under each real-world sEMG condition at none/typical/severe")
     s.add_argument("--out", help="output directory (default semgpbd-out/<demo>)")
-    s.add_argument("--seed", type=int, default=None, help="seed (default: session.seed from config)")
+    s.add_argument("--seed", type=_number(int, 0, 2**32 - 1), default=None,
+                   help="seed (default: session.seed from config)")
     s.add_argument("--subjects", type=_number(int, 1, 1000), default=None, help="virtual subjects (wiring: 10)")
     s.add_argument("--repetitions", type=_number(int, 2, 1000), default=5,
                    help="wiring: replays per subject, at least 2 (the last 2 displaced)")
@@ -881,9 +936,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("replay", parents=[common], help="replay a taught program with its compliance")
     s.add_argument("program", help="program file (from semgpbd teach)")
-    s.add_argument("--displace-mm", help="move the simulated insertion hole T4 by DX,DY mm")
-    s.add_argument("--speed", type=_number(float, 0.05, 4.0), default=1.0,
-                   help="time scaling in [0.05, 4] (0.5 = half speed)")
+    s.add_argument("--displace-mm", type=_mm_pair, metavar="DX,DY",
+                   help=f"move the simulated insertion hole T4 by DX,DY mm (each within ±{MAX_DISPLACE_MM:g})")
+    s.add_argument("--speed", type=_number(float, 0.05, 4.0), default=None,
+                   help="time scaling in [0.05, 4] (0.5 = half speed; default: [replay] speed)")
     s.add_argument("--compliance", choices=["program", "low", "high"], default="program",
                    help="replay with the programmed compliance, or low/high throughout (ablation)")
     s.add_argument("--journal", help="session journal to write (default: PROGRAM.replay.journal, "

@@ -265,6 +265,13 @@ def load_config(path: str | os.PathLike | None = None, profile: str | None = Non
                               "--config or unset $SEMGPBD_CONFIG", path=spath) from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"config file {spath} is not valid TOML: {exc}", path=spath) from None
+        except UnicodeDecodeError as exc:  # TOML is UTF-8 text; a binary or Latin-1 file is not
+            raise ConfigError(f"config file {spath} is not UTF-8 text (byte {exc.start}: "
+                              f"{exc.object[exc.start:exc.start + 1]!r}); TOML files are UTF-8",
+                              path=spath) from None
+        except IsADirectoryError:
+            raise ConfigError(f"config file {spath} is a directory; pass a TOML file to --config",
+                              path=spath) from None
         except OSError as exc:
             raise ConfigError(f"cannot read config file {spath}: {exc}", path=spath) from None
     _validate(file_data, _SCHEMA, "", spath, top=True)
