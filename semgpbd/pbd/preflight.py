@@ -115,6 +115,32 @@ class PreflightReport:
     def ok(self) -> bool:
         return not self.violations
 
+    def error(self) -> PreflightError | None:
+        """The refusal (the earliest violation, the others counted), or None."""
+        bad = self.violations
+        if not bad:
+            return None
+        m = bad[0]
+        more = f" (and {len(bad) - 1} more: {'; '.join(b.check for b in bad[1:])})" if len(bad) > 1 else ""
+        s, t = (m.first_sample, m.first_t) if m.first_sample is not None else (m.sample, m.t)
+        v = m.first_value if m.first_value is not None else m.value
+        return PreflightError(f"replay refused before moving: {m.message()}{more}", check=m.check, sample=s, t=t,
+                              value=v, limit=m.limit)
+
+    def text(self) -> str:
+        """The margins as a table (``semgpbd replay P --check``)."""
+        lines = [f"pre-flight at speed {self.speed:g}, offset {list(self.offset)} m: {self.ticks} ticks, "
+                 f"{self.duration_s:.2f} s: {'OK' if self.ok else 'REFUSED'}",
+                 f"  {'check':<34} {'value':>11} {'limit':>11} {'margin':>11}  unit      where (worst)"]
+        for m in self.margins:
+            where = "" if m.sample is None else f"sample {m.sample}, t = {m.t:.3f} s"
+            flag = "" if m.ok else "   <-- VIOLATED"
+            lines.append(f"  {m.check:<34} {m.value:>11.5g} {m.limit:>11.5g} {m.margin:>11.5g}  {m.unit:<9} "
+                         f"{where}{flag}")
+        for msg in (m.message() for m in self.violations):
+            lines.append(f"  refused: {msg}")
+        return "\n".join(lines)
+
     def to_dict(self) -> dict[str, Any]:
         return {"ok": self.ok, "speed": self.speed, "offset_m": list(self.offset), "duration_s": self.duration_s,
                 "ticks": self.ticks, "margins": [m.to_dict() for m in self.margins],
@@ -217,7 +243,8 @@ def preflight(program: Program, *, speed: float = 1.0, offset=(0.0, 0.0, 0.0),
                         fs = int(np.argmax(program.compliance == levels[r]))
                         ft = float(t[int(np.argmax(sample >= fs))])
                         fv = float(np.max(a[r]) if kind == "max" else np.min(a[r]))
-                    rep.margins.append(Margin(f"{name} ({part})", val, lim, unit, kind, None, None, fs, ft, fv))
+                    label = f"{name} ({part})" if kind == "max" else f"{name} ({part}, lowest)"
+                    rep.margins.append(Margin(label, val, lim, unit, kind, None, None, fs, ft, fv))
 
     # gripper settings against the device's own limits
     actions = program.gripper_actions()
@@ -237,11 +264,7 @@ def check_replay(program: Program, **kw) -> PreflightReport:
     """:func:`preflight`, raising :class:`PreflightError` for the earliest violation (the
     message counts the others); returns the report when every check passes."""
     rep = preflight(program, **kw)
-    bad = rep.violations
-    if bad:
-        m = bad[0]
-        more = f" (and {len(bad) - 1} more: {'; '.join(b.check for b in bad[1:])})" if len(bad) > 1 else ""
-        s, t = (m.first_sample, m.first_t) if m.first_sample is not None else (m.sample, m.t)
-        raise PreflightError(f"replay refused before moving: {m.message()}{more}", check=m.check, sample=s, t=t,
-                             value=m.value, limit=m.limit)
+    exc = rep.error()
+    if exc is not None:
+        raise exc
     return rep

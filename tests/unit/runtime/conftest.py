@@ -126,3 +126,55 @@ def rig():
     clock = SimClock()
     with WallArm(clock) as arm, LogGripper(clock) as g:
         yield SimpleNamespace(clock=clock, arm=arm, gripper=g)
+
+
+# -- a sim replay that presses the tool down onto the wiring test-bed's plate ----------------
+def wall_points(rate=250.0, z_end=0.06):
+    """TCP heights (m) of a descent from the sim's start S (0.45, 0.30, 0.25), tool down, onto
+    the plate (first contact near z = 0.116), ending at ``z_end``: 10 cm/s to 1 cm above it, 1
+    cm/s into contact (the impact stays under 15 N), then 2 cm/s on into the plate (0.4 N per
+    tick at 5000 N/m)."""
+    zs, z = [0.25] * 10, 0.25
+    for v, z_to in ((0.1, 0.125), (0.01, 0.112), (0.02, z_end)):
+        z_to = max(z_to, z_end)
+        while z > z_to:
+            z = max(z - v / rate, z_to)
+            zs.append(z)
+    return zs + [z] * 50
+
+
+def wall_program(rate=250.0, z_end=0.06):
+    rec = Recorder(rate)
+    for i, z in enumerate(wall_points(rate, z_end)):
+        rec.add(i / rate, (0.45, 0.30, z), (0.0, 1.0, 0.0, 0.0), mode="teleoperated", compliance=0.0,
+                gripper_closed=False, cc=0.0)
+    return rec.to_program()
+
+
+@pytest.fixture
+def wall():
+    """``wall.program(z_end)``, and ``wall.replay(limits, gains, speed)`` running it on a fresh
+    sim iiwa (a world of its own) to the end or a SafetyStop; returns (result, stop or None)."""
+    import itertools
+
+    from semgpbd.control.modes import ControlGains
+    from semgpbd.errors import SafetyStop
+    from semgpbd.runtime.replay import approach, run_replay
+
+    ids = itertools.count()
+
+    def replay(limits, gains=None, speed=1.0, program=None):
+        from semgpbd_sim.arm import SimIiwa
+
+        gains = gains or ControlGains()
+        k = lambda c: gains.gains_for("replay", c)  # noqa: E731
+        prog = program or wall_program()
+        clock = SimClock()
+        with SimIiwa(world=f"wall-{id(ids)}-{next(ids)}", clock=clock) as arm:
+            approach(prog, arm, clock, stiffness_for=k, limits=limits)
+            try:
+                return run_replay(prog, arm, None, clock, stiffness_for=k, limits=limits, speed=speed), None
+            except SafetyStop as exc:
+                return exc.result, exc
+
+    return SimpleNamespace(program=wall_program, replay=replay)
