@@ -13,6 +13,12 @@ metrics T_P1, T_P2, T_G, T_C, failures and cumulative CC.
 
 Subjects run in parallel worker processes (one per core); every teach and replay session
 writes a journal under ``OUT/subjects/sNN/``; figures go to ``OUT/figures/``.
+
+Ctrl-C or SIGTERM/SIGHUP to the main process (issue 12 item 6): no subject starts after the
+signal (subjects are handed to the pool one per free worker, so none is queued), the running
+ones get SIGTERM (their journals record "interrupted by signal SIGTERM"; SIGKILL after
+:data:`CANCEL_GRACE_S`), and the interrupt goes on up, within about 2 s. Workers ignore SIGINT
+themselves: the main process decides.
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ import contextlib
 import ctypes
 import os
 import signal
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -49,6 +55,9 @@ from semgpbd.storage.journal import SessionJournal
 from semgpbd.storage.program_file import save_program
 
 __all__ = ["SubjectSpec", "subject_specs", "run_subject", "run_wiring_demo", "INSTRUCTIONS"]
+
+#: after an interrupt, how long running workers get to close their journals before SIGKILL (s)
+CANCEL_GRACE_S = 1.0
 
 #: the feedback study's instructions (seed 000 §IV-C)
 INSTRUCTIONS = ("gripper", "compliance", "gripper")
@@ -170,6 +179,7 @@ def _replay(cfg: Config, program, out: Path, name: str, spec: SubjectSpec, displ
         except SafetyStop as exc:
             res = exc.result
             stop = res.stop_reason
+            journal.record_end("safety_stop", stop)
         report = scene.report()
         row = {"name": name, "displaced_mm": list(displaced_mm), "compliance": compliance,
                "success": bool(res.completed and report["success"]), "inserted": report["inserted"],
@@ -240,9 +250,39 @@ def run_subject(cfg: Config, spec: SubjectSpec, out_dir: str, repetitions: int, 
 
 
 def _die_with_parent() -> None:
-    """Worker initialiser: a SIGKILL'd demo must not leave workers running (Linux)."""
+    """Worker initialiser: a SIGKILL'd demo must not leave workers running (Linux); Ctrl-C
+    is the main process's to handle (it cancels), SIGTERM from it raises Terminated here so
+    the running subject's journal records the interruption."""
     with contextlib.suppress(Exception):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    from semgpbd.runtime.signals import Terminated
+
+    def terminated(signum, _frame):
+        signal.signal(signum, signal.SIG_IGN)   # once: the cleanup is not cut short
+        raise Terminated(signum)
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, terminated)
+
+
+def _abandon(pool: ProcessPoolExecutor, grace_s: float = CANCEL_GRACE_S) -> None:
+    """After an interrupt: nothing new starts, running workers get SIGTERM, then SIGKILL."""
+    import time
+
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    deadline = time.monotonic() + grace_s   # wall time: this is process management, not the core
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(max(0.0, deadline - time.monotonic()))
+    for p in procs:
+        with contextlib.suppress(Exception):
+            if p.is_alive():
+                p.kill()
+                p.join(0.5)
 
 
 def _mean(values) -> float | None:
@@ -324,12 +364,25 @@ def run_wiring_demo(cfg: Config, *, subjects: int = 10, repetitions: int = 5, fe
             rows.append(run_subject(*a))
             _say_row(say, rows[-1], len(rows), subjects)
     else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
-                                 initializer=_die_with_parent) as pool:
-            futs = [pool.submit(run_subject, *a) for a in args]
-            for f in as_completed(futs):
-                rows.append(f.result())
-                _say_row(say, rows[-1], len(rows), subjects)
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
+                                   initializer=_die_with_parent)
+        todo = list(args)
+        running: set = set()
+        try:
+            # one subject per free worker: nothing waits in the pool's queue, so after an
+            # interrupt no subject can start
+            while todo or running:
+                while todo and len(running) < workers:
+                    running.add(pool.submit(run_subject, *todo.pop(0)))
+                done, running = wait(running, timeout=0.5, return_when=FIRST_COMPLETED)
+                for f in done:
+                    rows.append(f.result())
+                    _say_row(say, rows[-1], len(rows), subjects)
+        except BaseException:
+            todo.clear()
+            _abandon(pool)
+            raise
+        pool.shutdown(wait=True)
     rows.sort(key=lambda r: r["subject"])
     doc = _aggregate(rows, repetitions)
     doc["seed"] = seed
