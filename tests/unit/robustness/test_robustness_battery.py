@@ -1,0 +1,72 @@
+"""The robustness battery (semgpbd demo robustness): its JSON schema and its verdicts.
+
+Short segments (a 4 s guiding period) and one or two conditions keep these fast.
+"""
+
+import json
+
+import pytest
+
+from semgpbd.config import default_config
+from semgpbd.runtime.demo_robustness import SEVERITIES, condition, conditions, run_robustness
+
+
+@pytest.fixture(scope="module")
+def doc():
+    return run_robustness(default_config(), seed=0, conditions=["clipping"],
+                          severities=("none", "severe"), guiding_s=4.0)
+
+
+def test_json_schema(doc):
+    json.loads(json.dumps(doc))  # plain JSON, no NaN
+    per = doc["conditions"]["clipping"]
+    assert set(per) >= {"none", "severe", "meaning"}
+    for sev in ("none", "severe"):
+        d = per[sev]
+        assert set(d) >= {"cc_mae", "false_requests_per_min", "missed_actions", "calibration",
+                          "outcome", "meets_target", "wrong_actions", "degraded"}
+        assert d["calibration"]["status"] in ("accepted", "refused")
+        assert d["calibration"]["grade"]
+        assert d["outcome"] in ("ok", "degraded", "refused")
+    none = per["none"]
+    # the clean armband: accepted, tracks the commanded level, programs all three actions
+    assert none["calibration"]["status"] == "accepted"
+    assert 0.0 <= none["cc_mae"] <= 0.10
+    assert none["missed_actions"] == 0 and none["wrong_actions"] == 0
+    assert none["false_requests_per_min"] == 0.0
+    assert none["meets_target"] is True
+
+
+def test_severe_clipping_is_refused_or_degraded_and_never_programs_wrongly(doc):
+    sev = doc["conditions"]["clipping"]["severe"]
+    assert sev["outcome"] in ("refused", "degraded"), sev
+    assert not sev["wrong_actions"]
+    if sev["outcome"] == "refused":
+        assert sev["calibration"]["status"] == "refused" and sev["calibration"]["reason"]
+        assert sev["cc_mae"] is None
+    assert sev["meets_target"] is True
+
+
+def test_condition_table_comes_from_the_simulated_armband():
+    from semgpbd_sim import emg_conditions as ec
+
+    names = [c.name for c in conditions()]
+    assert names == list(ec.CONDITIONS) + ["all"]
+    assert condition("mains").options("none") == {"conditions": "none"}
+    opts = condition("mains").options("severe")
+    assert opts["conditions"] == "none" and opts == {"conditions": "none",
+                                                     **ec.condition_options("mains", "severe")}
+    assert condition("all").options("typical") == {"conditions": "typical"}
+    with pytest.raises(ValueError, match="severity"):
+        condition("mains").options("awful")
+    with pytest.raises(ValueError, match="unknown condition"):
+        condition("lightning")
+    assert SEVERITIES == ("none", "typical", "severe")
+
+
+def test_cli_refuses_an_unknown_condition(capsys):
+    from semgpbd.cli import main
+
+    rc = main(["demo", "robustness", "--conditions", "mains,lightning", "--out", "/tmp/unused-robustness"])
+    assert rc != 0
+    assert "lightning" in capsys.readouterr().err
