@@ -40,7 +40,8 @@ Conditions (:data:`CONDITIONS`) and their options:
     ``sparse_units_per_channel`` superficial low-threshold motor units right under each
     electrode (count; sparse, non-Gaussian firing at low force, content to ~400 Hz),
     ``cv_spread_m_s`` conduction velocity gain from the first- to the last-recruited units
-    (m/s; MUAPs narrow with size, so the MDF rises with force).
+    (m/s; MUAPs narrow with size, so the MDF rises with force), ``mu_amplitude_cv`` scatter
+    of motor-unit amplitudes at one size (CV; a few big units make the amplitude heavy-tailed).
 ``crosstalk``
     ``crosstalk_depth_mm`` how much deeper the last-recruited units lie than the first (mm;
     deep sources spread wider, so crosstalk grows with the contraction level).
@@ -88,6 +89,7 @@ OPTION_SPECS: dict[str, tuple[str, float, float, str]] = {
     "fatigue_recovery_s": ("s", 1.0, 3600.0, "recovery time constant of fatigue at rest"),
     "sparse_units_per_channel": ("count", 0.0, 8.0, "superficial low-threshold units under each electrode"),
     "cv_spread_m_s": ("m/s", 0.0, 3.0, "conduction-velocity gain from first- to last-recruited units"),
+    "mu_amplitude_cv": ("ratio", 0.0, 3.0, "scatter (CV) of motor-unit amplitudes at one size"),
     "crosstalk_depth_mm": ("mm", 0.0, 10.0, "extra depth of the last-recruited units (crosstalk grows with level)"),
     "mains_uv": ("uV", 0.0, 1000.0, "mains residual amplitude (frequency: emg.mains_hz)"),
     "mains_harmonics": ("ratio", 0.0, 1.0, "3rd-harmonic amplitude / fundamental (5th: half of it)"),
@@ -105,7 +107,7 @@ CONDITION_OPTIONS: dict[str, tuple[str, ...]] = {
     "sweat": ("sweat_gain_pct", "sweat_tau_min"),
     "shift": ("shift_mm", "shift_time_min"),
     "fatigue": ("fatigue_mdf_pct_per_s", "fatigue_rms_pct_per_s", "fatigue_recovery_s"),
-    "motor_units": ("sparse_units_per_channel", "cv_spread_m_s"),
+    "motor_units": ("sparse_units_per_channel", "cv_spread_m_s", "mu_amplitude_cv"),
     "crosstalk": ("crosstalk_depth_mm",),
     "mains": ("mains_uv", "mains_harmonics", "noise_uv"),
     "clipping": ("full_scale_mv", "adc_bits"),
@@ -122,7 +124,7 @@ _PRESETS: dict[str, dict[str, float]] = {
         sweat_gain_pct=0.0, sweat_tau_min=10.0,
         shift_mm=0.0, shift_time_min=10.0,
         fatigue_mdf_pct_per_s=0.0, fatigue_rms_pct_per_s=0.0, fatigue_recovery_s=30.0,
-        sparse_units_per_channel=0, cv_spread_m_s=0.0,
+        sparse_units_per_channel=0, cv_spread_m_s=0.0, mu_amplitude_cv=0.2,
         crosstalk_depth_mm=0.0,
         mains_uv=5.0, mains_harmonics=0.15, noise_uv=2.0,
         full_scale_mv=5.0, adc_bits=0,
@@ -134,7 +136,7 @@ _PRESETS: dict[str, dict[str, float]] = {
         sweat_gain_pct=10.0, sweat_tau_min=10.0,
         shift_mm=2.0, shift_time_min=20.0,
         fatigue_mdf_pct_per_s=0.5, fatigue_rms_pct_per_s=0.5, fatigue_recovery_s=30.0,
-        sparse_units_per_channel=3, cv_spread_m_s=1.5,
+        sparse_units_per_channel=3, cv_spread_m_s=1.5, mu_amplitude_cv=1.2,
         crosstalk_depth_mm=3.0,
         mains_uv=15.0, mains_harmonics=0.3, noise_uv=3.0,
         full_scale_mv=5.0, adc_bits=16,
@@ -146,7 +148,7 @@ _PRESETS: dict[str, dict[str, float]] = {
         sweat_gain_pct=40.0, sweat_tau_min=3.0,
         shift_mm=10.0, shift_time_min=3.0,
         fatigue_mdf_pct_per_s=1.0, fatigue_rms_pct_per_s=1.0, fatigue_recovery_s=120.0,
-        sparse_units_per_channel=6, cv_spread_m_s=2.5,
+        sparse_units_per_channel=6, cv_spread_m_s=2.5, mu_amplitude_cv=1.8,
         crosstalk_depth_mm=6.0,
         mains_uv=100.0, mains_harmonics=0.6, noise_uv=6.0,
         full_scale_mv=1.5, adc_bits=8,
@@ -201,6 +203,7 @@ class EmgConditions:
     fatigue_recovery_s: float = _PRESETS["typical"]["fatigue_recovery_s"]
     sparse_units_per_channel: int = int(_PRESETS["typical"]["sparse_units_per_channel"])
     cv_spread_m_s: float = _PRESETS["typical"]["cv_spread_m_s"]
+    mu_amplitude_cv: float = _PRESETS["typical"]["mu_amplitude_cv"]
     crosstalk_depth_mm: float = _PRESETS["typical"]["crosstalk_depth_mm"]
     mains_uv: float = _PRESETS["typical"]["mains_uv"]
     mains_harmonics: float = _PRESETS["typical"]["mains_harmonics"]

@@ -58,6 +58,7 @@ class SimEmgSource(EmgSource):
                  shift_time_min: float | None = None, fatigue_mdf_pct_per_s: float | None = None,
                  fatigue_rms_pct_per_s: float | None = None, fatigue_recovery_s: float | None = None,
                  sparse_units_per_channel: int | None = None, cv_spread_m_s: float | None = None,
+                 mu_amplitude_cv: float | None = None,
                  crosstalk_depth_mm: float | None = None, mains_uv: float | None = None,
                  mains_harmonics: float | None = None, noise_uv: float | None = None,
                  full_scale_mv: float | None = None, adc_bits: int | None = None,

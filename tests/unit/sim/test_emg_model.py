@@ -6,10 +6,13 @@ import numpy as np
 import pytest
 import scipy.signal as ss
 
+from semgpbd_sim.emg_conditions import condition_options, make_conditions
 from semgpbd_sim.emg_model import (A_EXT, A_FLEX, MFR_HZ, N_CHANNELS, PFR1_HZ, ForearmEmgModel,
                                    MotorUnitPool, drives, hermite_rodriguez_muap)
 
 FS = 1000.0
+#: the clean simulator (every real-world condition off), for tests of the bare model
+CLEAN = make_conditions("none")
 
 
 def held(model: ForearmEmgModel, seconds: float, closure: float, cc: float) -> np.ndarray:
@@ -113,7 +116,7 @@ def test_recruitment_and_rate_coding_rise_with_excitation():
     active, mean_rate_first10 = [], []
     for h in levels:
         m = ForearmEmgModel(seed=2)
-        units = np.flatnonzero(m.motor_unit_muscle == flex_muscle)
+        units = np.flatnonzero((m.motor_unit_muscle == flex_muscle) & ~m.motor_unit_is_sparse)
         pool = m.pools[flex_muscle]
         n = int(0.5 * FS)
         m.generate_from_drives(np.zeros(n), np.full(n, h))  # settle
@@ -196,7 +199,8 @@ def test_mains_line_is_visible_at_rest(rest):
     assert np.all(p[np.argmin(np.abs(f - 60.0))] > 20 * p[np.argmin(np.abs(f - 50.0))])
 
 
-def test_levels_are_physiological(strong, rest):
+def test_levels_are_physiological(strong):
+    rest = held(ForearmEmgModel(seed=11, conditions=CLEAN), 3.0, 0.5, 0.0)  # raw: no DC, wander
     r_rest = rms(rest)
     assert np.all(r_rest < 10e-6) and np.all(r_rest > 1e-6)  # noise and mains, no EMG
     r = rms(strong)
@@ -205,10 +209,11 @@ def test_levels_are_physiological(strong, rest):
 
 
 def test_gain_scales_the_emg_not_the_noise():
-    base = rms(held(ForearmEmgModel(seed=9), 1.0, 0.5, 1.0)[200:])
-    double = rms(held(ForearmEmgModel(seed=9, gain=2.0), 1.0, 0.5, 1.0)[200:])
+    # clean: the baseline and cable artefacts of the typical conditions are not EMG either
+    base = rms(held(ForearmEmgModel(seed=9, conditions=CLEAN), 1.0, 0.5, 1.0)[200:])
+    double = rms(held(ForearmEmgModel(seed=9, gain=2.0, conditions=CLEAN), 1.0, 0.5, 1.0)[200:])
     np.testing.assert_allclose(double / base, 2.0, rtol=0.02)
-    quiet = rms(held(ForearmEmgModel(seed=9, gain=2.0), 1.0, 0.5, 0.0)[200:])
+    quiet = rms(held(ForearmEmgModel(seed=9, gain=2.0, conditions=CLEAN), 1.0, 0.5, 0.0)[200:])
     assert np.all(quiet < 10e-6)
 
 
@@ -232,7 +237,10 @@ def test_true_synergies_are_unit_nonnegative_and_distinct():
 
 @pytest.mark.parametrize("column, drive", [(0, (1.0, 0.0)), (1, (0.0, 1.0))])
 def test_true_synergies_match_simulated_rms_of_each_drive_alone(column, drive):
-    m = ForearmEmgModel(seed=1)
+    # typical motor units, crosstalk, fatigue...; no DC offsets or baseline wander, whose 2 s
+    # realisation is not their expected power (a DC of 80 µV times a wander offset of 4 µV
+    # is a cross term as large as a 45 µV channel's EMG power)
+    m = ForearmEmgModel(seed=1, conditions=make_conditions("typical", **condition_options("baseline", "none")))
     n = int(2.2 * FS)
     y = m.generate_from_drives(np.full(n, drive[0]), np.full(n, drive[1])).astype(np.float64)[200:]
     noise = m.expected_rms(0.0, 0.0, include_interference=True)
