@@ -130,6 +130,8 @@ KEYS: tuple[Key, ...] = (
         "the arm", lo_open=True, safety=True),
     Key("replay.max_speed_m_s", "float", "m/s", 0, 2, "TCP speed that stops the arm", lo_open=True,
         safety=True),
+    Key("replay.max_accel_m_s2", "float", "m/s²", 0.1, 200, "largest acceleration of the planned path "
+        "(checked before the replay moves; docs/replay-safety.md)", safety=True),
     Key("replay.workspace_min", "float[3]", "m", -3, 3, "workspace box, lower corner (x, y, z), arm "
         "base frame", safety=True),
     Key("replay.workspace_max", "float[3]", "m", -3, 3, "workspace box, upper corner (x, y, z), arm "

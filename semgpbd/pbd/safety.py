@@ -16,8 +16,7 @@ The ranges (see docs/replay-safety.md for where they come from):
 =================  ===================  ==========================================
 key                range                why
 =================  ===================  ==========================================
-max_force_n        [0.5, 300] N         > 0; 300 N is above every quasi-static
-                                        contact limit ISO/TS 15066 tabulates
+max_force_n        [0.5, 200] N         > 0; the config schema's bound
 max_speed_m_s      [0.001, 2.0] m/s     > 0; above the arms' own Cartesian limits
 max_accel_m_s2     [0.1, 200] m/s²      > 0; ~20 g is no longer a path to follow
 workspace_min/max  3 numbers in [-3, 3] m, min < max on x, y and z (reach < 1 m)
@@ -47,7 +46,7 @@ SourceOf = Callable[[str], str]
 
 #: physical range of every safety value: key -> (lo, hi, unit)
 RANGES: dict[str, tuple[float, float, str]] = {
-    "max_force_n": (0.5, 300.0, "N"),
+    "max_force_n": (0.5, 200.0, "N"),
     "max_speed_m_s": (0.001, 2.0, "m/s"),
     "max_accel_m_s2": (0.1, 200.0, "m/s²"),
     "workspace": (-3.0, 3.0, "m"),
