@@ -30,7 +30,7 @@ from typing import Any, Callable, Mapping
 from semgpbd.errors import ConfigError
 
 __all__ = ["Key", "Rule", "KEYS", "RULES", "find", "check", "range_text", "explain_rows",
-           "explain_text", "markdown_table"]
+           "explain_text", "markdown_table", "update_doc"]
 
 
 @dataclass(frozen=True)
@@ -88,8 +88,27 @@ KEYS: tuple[Key, ...] = (
     Key("calibration.min_phase_s", "float", "s", 0, 60, "shortest usable phase", lo_open=True),
     Key("calibration.nmf_restarts", "int", "", 1, 100, "NMF random restarts (best reconstruction kept)"),
     Key("calibration.min_vaf", "float", "", 0, 1, "a calibration fit whose VAF is below this is refused"),
-    Key("calibration.min_stiff_ratio", "float", "", 1, 1000, "stiffened/relaxed envelope power ratio "
-        "needed to tell the phases apart"),
+    # calibration gates (docs/calibration.md); the bounds are those CalibrationSettings checks
+    Key("calibration.min_stiff_ratio", "float", "", 1, 100, "gate: each drive's mean over the "
+        "stiffened phases / its mean in the relaxed block"),
+    Key("calibration.max_synergy_cosine", "float", "", 0, 0.95, "gate: cosine between the extensor "
+        "and the flexor synergy vectors"),
+    Key("calibration.min_antagonist_score", "float", "", 0, 2, "gate: on relaxed closing the "
+        "extensor drive must fall and the flexor drive rise by this share of their mean"),
+    Key("calibration.max_relaxed_cc", "float", "", 0, 1, "gate: mean co-contraction over the "
+        "relaxed open/close phases"),
+    Key("calibration.max_repeat_diff", "float", "", 0, 2, "gate: envelope difference of the two "
+        "repetitions of a phase, over its size"),
+    Key("calibration.max_clipped_fraction", "float", "", 0, 1, "gate: share of a channel's samples "
+        "at the ADC limit"),
+    Key("calibration.min_channel_std_uv", "float", "µV", 0, 1000, "gate: a channel quieter than "
+        "this (std) is flat"),
+    Key("calibration.max_stuck_s", "float", "s", 0.01, 10, "gate: longest run of one repeated value "
+        "on a channel in the stiffened phases"),
+    Key("calibration.max_mains_share", "float", "", 0, 1, "gate: share of a channel's power at mains "
+        "and harmonics above which it carries hum only"),
+    Key("calibration.max_other_mains_ratio", "float", "", 0, 1000, "warning: the other country's "
+        "mains hum over the configured one's above which calibrate warns (grade usable)"),
     # [estimator]
     Key("estimator.deadzone", "float", "", 0, 0.5, "closure dead-zone half-width (seed 002 eq. 10)",
         hi_open=True),
@@ -392,3 +411,32 @@ def markdown_table() -> str:
         lines.append(f"| `{r['key']}` | {r['type']} | {r['range']} | {r['unit']} | "
                      f"{r['meaning'].replace('|', '/')}{extra} |")
     return "\n".join(lines)
+
+
+DOC_BEGIN = "<!-- config-schema:begin (generated: python3 -m semgpbd.config_schema docs/configuration.md) -->"
+DOC_END = "<!-- config-schema:end -->"
+
+
+def update_doc(path: str) -> bool:
+    """Rewrite the generated table between DOC_BEGIN and DOC_END of ``path``; True if it changed."""
+    from pathlib import Path
+
+    from semgpbd.storage.atomic import write_bytes_atomic
+
+    p = Path(path)
+    text = p.read_text(encoding="utf-8")
+    head, sep, rest = text.partition(DOC_BEGIN)
+    _, sep2, tail = rest.partition(DOC_END)
+    if not sep or not sep2:
+        raise ValueError(f"{path} lacks the markers {DOC_BEGIN!r} ... {DOC_END!r}")
+    new = f"{head}{DOC_BEGIN}\n{markdown_table()}\n{DOC_END}{tail}"
+    if new != text:
+        write_bytes_atomic(p, new.encode("utf-8"))
+    return new != text
+
+
+if __name__ == "__main__":  # pragma: no cover - the docs' generator
+    import sys
+
+    for doc in sys.argv[1:] or ["docs/configuration.md"]:
+        print(f"{doc}: {'updated' if update_doc(doc) else 'up to date'}")

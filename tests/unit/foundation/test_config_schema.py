@@ -198,3 +198,31 @@ def test_check_options_type_message_uses_the_right_article():
     with pytest.raises(ConfigError) as ei:
         check_options(Dev, {"n": "x"}, "devices.x.options", None)
     assert "must be an integer" in str(ei.value), str(ei.value)
+
+
+def _doc() -> str:
+    from pathlib import Path
+
+    return (Path(__file__).resolve().parents[3] / "docs" / "configuration.md").read_text(encoding="utf-8")
+
+
+def test_every_schema_key_is_in_the_configuration_doc_with_its_range():
+    doc = _doc()
+    for key in config_schema.KEYS:
+        row = f"| `{key.name}` | {key.type} | {config_schema.range_text(key)} |"
+        assert row in doc, f"{key.name} missing or stale in docs/configuration.md; run " \
+                           "python3 -m semgpbd.config_schema docs/configuration.md"
+
+
+def test_the_configuration_doc_table_is_the_generated_one():
+    doc = _doc()
+    table = doc.split(config_schema.DOC_BEGIN, 1)[1].split(config_schema.DOC_END, 1)[0].strip()
+    assert table == config_schema.markdown_table(), \
+        "docs/configuration.md is stale: python3 -m semgpbd.config_schema docs/configuration.md"
+
+
+def test_the_readme_links_the_configuration_doc():
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[3] / "README.md").read_text(encoding="utf-8")
+    assert "(docs/configuration.md)" in readme
