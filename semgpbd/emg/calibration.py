@@ -69,8 +69,8 @@ GOOD_LEVELS = {"flat": 2.0, "stuck": 0.1, "clipping": 0.0, "mains_only": 0.5,
 
 #: config key → (settings field, lower bound, upper bound) of every gate threshold
 _SETTING_KEYS = {
-    "min_phase_s": ("min_phase_s", 0.05, 60.0),
-    "nmf_restarts": ("nmf_restarts", 1, 64),
+    "min_phase_s": ("min_phase_s", 0.001, 60.0),
+    "nmf_restarts": ("nmf_restarts", 1, 100),
     "min_vaf": ("min_vaf", 0.0, 1.0),
     "min_stiff_ratio": ("min_stiff_ratio", 1.0, 100.0),
     "max_synergy_cosine": ("max_synergy_cosine", 0.0, MAX_SYNERGY_COSINE),
