@@ -581,6 +581,9 @@ def cmd_replay(args) -> int:
     with contextlib.ExitStack() as stack:
         devices, clock = open_session_devices(cfg, ["arm", "gripper"], stack=stack)
         arm, gripper = devices["arm"], devices.get("gripper")
+        from semgpbd.runtime.signals import gripper_safe_on_interrupt
+
+        stack.enter_context(gripper_safe_on_interrupt(gripper))   # Ctrl-C/SIGTERM: motion stopped
         scene = getattr(getattr(arm, "world", None), "scene", None)
         if scene is not None:
             scene.displace(dx, dy)

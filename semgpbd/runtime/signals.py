@@ -23,7 +23,8 @@ import signal
 import threading
 from typing import Iterator
 
-__all__ = ["Terminated", "HANDLED_SIGNALS", "handle_termination", "exit_code_for", "signal_name"]
+__all__ = ["Terminated", "HANDLED_SIGNALS", "handle_termination", "exit_code_for", "signal_name",
+           "gripper_safe_on_interrupt"]
 
 #: the signals turned into :class:`Terminated` (SIGINT too: one exit-code rule for all)
 HANDLED_SIGNALS: tuple[signal.Signals, ...] = tuple(
@@ -89,3 +90,19 @@ def handle_termination(signals: tuple[int, ...] = HANDLED_SIGNALS) -> Iterator[_
         for s, h in previous.items():
             with contextlib.suppress(TypeError, ValueError):
                 signal.signal(s, h if h is not None else signal.SIG_DFL)
+
+
+@contextlib.contextmanager
+def gripper_safe_on_interrupt(gripper) -> Iterator[None]:
+    """Leave ``gripper`` safe when an interrupt (Ctrl-C, :class:`Terminated`) leaves the block:
+    ``stop()`` ends a motion in flight (it would otherwise run on unattended after the client
+    goes; a WSG 50 keeps a held part squeezed through a STOP, so a held cable is not dropped).
+    Nothing is opened: releasing on a signal could drop what the robot carries. A failing
+    stop does not hide the interrupt. ``gripper`` None: no-op."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        if gripper is not None:
+            with contextlib.suppress(Exception):
+                gripper.stop()
+        raise

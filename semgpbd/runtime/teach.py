@@ -21,6 +21,7 @@ journal's end record.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
 
@@ -267,6 +268,11 @@ def run_teach(*, arm: RobotArm, emg: EmgSource, session: ProgrammingSession, clo
                 break
             if k * dt >= settings.max_seconds:
                 break
+    except KeyboardInterrupt:   # Ctrl-C / SIGTERM / SIGHUP (runtime.signals): gripper left safe
+        if gripper is not None:
+            with contextlib.suppress(Exception):
+                gripper.stop()  # ends a motion in flight; a held part stays held
+        raise
     finally:
         emg.stop()
     if ended_by == "time limit":   # issue 12 item 11: say it, the operator did not end it
