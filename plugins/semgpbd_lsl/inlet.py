@@ -179,14 +179,15 @@ class LslEmgSource(EmgSource):
 
     @property
     def full_scale_v(self) -> float | None:
-        """From the stream's ``<acquisition><full_scale_v>`` when it declares one."""
+        """From the stream's ``<acquisition><full_scale_v>`` when it declares one: volts by
+        its name, whatever unit the samples are published in (not scaled by it)."""
         if self._meta is None:
             return None
         try:
             v = float(self._meta.acquisition.get("full_scale_v", "nan"))
         except ValueError:
             return None
-        return v * self._scale if math.isfinite(v) and v > 0 else None
+        return v if math.isfinite(v) and v > 0 else None
 
     @property
     def time_offset_s(self) -> float:

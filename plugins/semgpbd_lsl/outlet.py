@@ -5,7 +5,7 @@ Three streams per publishing source (``semgpbd stream --to lsl``, or a lab scrip
 ============  =========  ===========  =====================  ==========================================
 stream        type       format       rate                   content
 ============  =========  ===========  =====================  ==========================================
-``NAME``      EMG        float32 × L  the source's rate      raw EMG in V, one channel per electrode
+``NAME``      EMG        float32 × L  the source's rate      raw EMG in µV (or V), one channel per electrode
 ``NAME-cc``   CC         float32 × 5  the EMG rate           γ, ρ_ref, σ, a_ext, a_flex per sample
 ``NAME-events`` Markers  string × 1   irregular              one JSON object per FSM event
 ============  =========  ===========  =====================  ==========================================
@@ -36,7 +36,7 @@ import pylsl
 from semgpbd.clock import MonotonicClock
 from semgpbd.errors import DeviceTimeoutError
 
-from semgpbd_lsl.stream_meta import StreamSpec, cc_spec, emg_spec, events_spec
+from semgpbd_lsl.stream_meta import DEFAULT_EMG_UNIT, StreamSpec, cc_spec, emg_out_unit, emg_spec, events_spec
 from semgpbd_lsl.timeline import ClockMap
 
 __all__ = ["make_outlet", "EmgOutlet", "CcOutlet", "EventOutlet", "PublishSummary", "publish_emg",
@@ -97,25 +97,30 @@ class _Outlet:
 
 
 class EmgOutlet(_Outlet):
-    """Raw EMG (V, float32) with source timestamps mapped onto the LSL clock."""
+    """Raw EMG (float32, in ``unit``: microvolts by default, or V) with source timestamps
+    mapped onto the LSL clock. ``push`` takes volts, as every EmgSource delivers them."""
 
     def __init__(self, name: str, *, channels: int, sample_rate: float, source_id: str | None = None,
                  labels: list[str] | None = None, full_scale_v: float | None = None,
                  acquisition: dict[str, str] | None = None, semgpbd: dict[str, str] | None = None,
-                 clock_map: ClockMap | None = None) -> None:
+                 clock_map: ClockMap | None = None, unit: str = DEFAULT_EMG_UNIT) -> None:
         super().__init__(emg_spec(name=name, source_id=source_id or default_source_id(name),
                                   channels=channels, sample_rate=sample_rate, labels=labels,
-                                  full_scale_v=full_scale_v, acquisition=acquisition, semgpbd=semgpbd))
+                                  full_scale_v=full_scale_v, acquisition=acquisition, semgpbd=semgpbd,
+                                  unit=unit))
+        self.unit, self._scale = emg_out_unit(unit)
         self.clock_map = clock_map or ClockMap()
 
     def push(self, t_src: np.ndarray, data: np.ndarray) -> np.ndarray:
-        """Send one chunk (``data`` [n, L] in V, sampled at ``t_src`` [n] on the source clock);
+        """Send one chunk (``data`` [n, L] in V, sent in the outlet's unit, sampled at ``t_src``
+        [n] on the source clock);
         returns the LSL timestamps it was sent with."""
         if self.outlet is None:
             raise RuntimeError(f"LSL outlet '{self.spec.name}' is closed")
         stamps = self.clock_map.map(t_src, pylsl.local_clock())
         if len(stamps):
-            self.outlet.push_chunk(np.ascontiguousarray(data, dtype=np.float32), stamps.tolist())
+            scaled = data if self._scale == 1.0 else np.multiply(data, self._scale, dtype=np.float64)
+            self.outlet.push_chunk(np.ascontiguousarray(scaled, dtype=np.float32), stamps.tolist())
             self.samples += len(stamps)
         return stamps
 
@@ -179,14 +184,16 @@ def publish_emg(emg, *, name: str, seconds: float | None, session=None, source_i
                 on_chunk: Callable[[PublishSummary], None] | None = None,
                 on_ready: Callable[[dict[str, str]], None] | None = None,
                 linger_s: float = 0.5,
-                on_sent: Callable[[np.ndarray, np.ndarray], None] | None = None) -> PublishSummary:
+                on_sent: Callable[[np.ndarray, np.ndarray], None] | None = None,
+                unit: str = DEFAULT_EMG_UNIT) -> PublishSummary:
     """Stream ``emg`` (an open EmgSource) to LSL until ``seconds`` of samples were sent (None:
     until ``should_stop()``). With a :class:`~semgpbd.runtime.session.ProgrammingSession` also
     the CC-level (``NAME-cc``) and the FSM events (``NAME-events``).
 
     ``wait_consumer_s`` > 0 waits that long for an inlet on the EMG stream before the first
     sample (so a receiver started alongside gets every sample). ``on_sent(stamps, data)`` sees
-    each chunk as sent (LSL stamps, float32 V); ``on_ready(streams)`` is called once the outlets
+    each chunk as sent (LSL stamps, the float32 samples in V whatever ``unit`` the stream is
+    published in: microvolts by default, or V); ``on_ready(streams)`` is called once the outlets
     exist (kind → stream name). The outlets are withdrawn on return, ``linger_s`` after the
     last sample when an inlet is connected: liblsl tells an inlet its stream is lost before it
     hands over samples still in flight, so withdrawing at once could cost a receiver the tail.
@@ -198,7 +205,7 @@ def publish_emg(emg, *, name: str, seconds: float | None, session=None, source_i
     own = {"version": __version__, "backend": f"{info.kind}/{info.backend}"}
     acq = {k: v for k, v in (("model", info.model), ("serial", info.serial)) if v}
     emg_out = EmgOutlet(name, channels=emg.channels, sample_rate=emg.sample_rate, source_id=sid,
-                        full_scale_v=emg.full_scale_v, acquisition=acq, semgpbd=own)
+                        full_scale_v=emg.full_scale_v, acquisition=acq, semgpbd=own, unit=unit)
     cc_out = ev_out = None
     summary = PublishSummary(streams={"emg": name})
     try:

@@ -10,7 +10,7 @@ The ``<desc>`` layout follows the XDF / LSL meta-data conventions
 
     <desc>
       <channels>
-        <channel><label>EMG1</label><unit>V</unit><type>EMG</type></channel>
+        <channel><label>EMG1</label><unit>microvolts</unit><type>EMG</type></channel>
         ...
       </channels>
       <acquisition>
@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 from semgpbd.errors import ProtocolError
 
-__all__ = ["UNIT_SCALE", "unit_scale", "StreamSpec", "StreamMeta", "parse_stream_xml",
+__all__ = ["UNIT_SCALE", "unit_scale", "EMG_OUT_UNITS", "DEFAULT_EMG_UNIT", "emg_out_unit", "StreamSpec", "StreamMeta", "parse_stream_xml",
            "check_emg_stream", "emg_spec", "cc_spec", "events_spec", "CC_CHANNELS",
            "EMG_TYPE", "CC_TYPE", "EVENTS_TYPE", "FORMATS", "NUMERIC_FORMATS"]
 
@@ -99,10 +99,29 @@ def _check_name(what: str, value: str) -> str:
     return value
 
 
+#: units an EMG outlet publishes in: (unit word written in the XML, factor from volts)
+EMG_OUT_UNITS = {"microvolts": ("microvolts", 1e6), "uV": ("microvolts", 1e6), "µV": ("microvolts", 1e6),
+                 "V": ("V", 1.0), "volts": ("V", 1.0)}
+#: the default: the XDF meta-data conventions for EEG/EMG write the unit as "microvolts",
+#: and recorders' viewers (and MNE through pyxdf) expect microvolt numbers
+DEFAULT_EMG_UNIT = "microvolts"
+
+
+def emg_out_unit(unit: str) -> tuple[str, float]:
+    """(unit word for the XML, factor from volts) of an EMG outlet unit; ValueError otherwise."""
+    try:
+        return EMG_OUT_UNITS[unit]
+    except (KeyError, TypeError):
+        raise ValueError(f"EMG stream unit must be one of {', '.join(EMG_OUT_UNITS)}; got {unit!r}") from None
+
+
 def emg_spec(*, name: str, source_id: str, channels: int, sample_rate: float,
              labels: list[str] | None = None, full_scale_v: float | None = None,
-             acquisition: dict[str, str] | None = None, semgpbd: dict[str, str] | None = None) -> StreamSpec:
-    """The raw EMG stream: float32, one channel per electrode, unit V, type EMG."""
+             acquisition: dict[str, str] | None = None, semgpbd: dict[str, str] | None = None,
+             unit: str = DEFAULT_EMG_UNIT) -> StreamSpec:
+    """The raw EMG stream: float32, one channel per electrode, type EMG, in ``unit``
+    (microvolts by default, or V)."""
+    word, _ = emg_out_unit(unit)
     _check_name("stream name", name)
     _check_name("source_id", source_id)
     if isinstance(channels, bool) or not isinstance(channels, int) or not 1 <= channels <= 1024:
@@ -117,7 +136,7 @@ def emg_spec(*, name: str, source_id: str, channels: int, sample_rate: float,
         acq["full_scale_v"] = repr(float(full_scale_v))
     acq.update(acquisition or {})
     return StreamSpec(name=name, type=EMG_TYPE, channel_format="float32", nominal_srate=float(sample_rate),
-                      source_id=source_id, channels=tuple((lab, "V", EMG_TYPE) for lab in labels),
+                      source_id=source_id, channels=tuple((lab, word, EMG_TYPE) for lab in labels),
                       acquisition=acq, semgpbd=dict(semgpbd or {}))
 
 

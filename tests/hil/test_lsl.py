@@ -69,7 +69,9 @@ def test_round_trip_every_sample_and_timestamp(make_lsl_publisher, lsl_source, t
     t = np.concatenate([c.t for c in chunks])
     x = np.concatenate([c.data for c in chunks])
     assert pub.summary["emg_samples"] == 1500 == len(t)
-    np.testing.assert_array_equal(x, sent["data"])   # bit-exact float32
+    # published in microvolts (float32) and scaled back to volts by the inlet: equal to the
+    # float32 volts sent within two float32 roundings
+    np.testing.assert_allclose(x, sent["data"], rtol=2.5e-7, atol=0)
     np.testing.assert_array_equal(t, sent["t"])      # the stamps the publisher sent
     assert [c.sequence for c in chunks] == list(np.cumsum([0] + [len(c) for c in chunks[:-1]]))
     assert (h.dropped, h.sequence_gaps, h.errors) == (0, 0, 0)

@@ -75,7 +75,8 @@ def test_emg_cc_and_events_streams_carry_the_same_stamps(lsl_loopback):
     stamps = np.concatenate([s for s, _ in sent])
     x, t = got["emg"]
     np.testing.assert_array_equal(np.asarray(t), stamps)
-    np.testing.assert_array_equal(x, np.concatenate([d for _, d in sent]))
+    # on the wire in microvolts (the default unit): exactly the float32 of volts x 1e6
+    np.testing.assert_array_equal(x, (np.concatenate([d for _, d in sent]) * 1e6).astype(np.float32))
     cc, tcc = got["cc"]
     np.testing.assert_array_equal(np.asarray(tcc), stamps)
     np.testing.assert_allclose(cc[:, 3:], np.tile([0.25, 0.5], (200, 1)))

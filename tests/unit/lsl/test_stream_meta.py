@@ -33,11 +33,11 @@ def test_emg_outlet_header_follows_the_xdf_channel_conventions():
     assert (meta.name, meta.type, meta.channel_count, meta.channel_format) == ("meta-emg", "EMG", 8, "float32")
     assert meta.nominal_srate == 1000.0 and meta.source_id == "sid-1"
     assert meta.labels == tuple(f"EMG{i}" for i in range(1, 9))
-    assert meta.units == ("V",) * 8 and meta.types == ("EMG",) * 8
+    assert meta.units == ("microvolts",) * 8 and meta.types == ("EMG",) * 8
     assert meta.acquisition["manufacturer"] == "semgpbd" and meta.acquisition["model"] == "m"
     assert float(meta.acquisition["full_scale_v"]) == 5e-3
     assert meta.semgpbd == {"source_id": "sid-1", "backend": "emg/sim"}
-    assert check_emg_stream(meta, channels=8, sample_rate=1000.0) == 1.0
+    assert check_emg_stream(meta, channels=8, sample_rate=1000.0) == 1e-6  # microvolts -> V
 
 
 def test_cc_and_event_outlets_declare_their_channels():
@@ -131,3 +131,15 @@ def test_fuzzed_headers_raise_only_protocol_errors(xml):
         check_emg_stream(meta, unit="V")
     except ProtocolError:
         pass
+
+
+@pytest.mark.parametrize("unit, word", [("microvolts", "microvolts"), ("uV", "microvolts"), ("V", "V")])
+def test_the_emg_unit_is_microvolts_by_default_or_volts_on_request(unit, word):
+    spec = emg_spec(name="u-emg", source_id="sid-u", channels=2, sample_rate=500.0, unit=unit)
+    assert parse_stream_xml(_xml_of(spec)).units == (word, word)
+    assert emg_spec(name="d", source_id="sid-d", channels=1, sample_rate=500.0).channels[0][1] == "microvolts"
+
+
+def test_an_unknown_emg_unit_is_refused():
+    with pytest.raises(ValueError, match="unit must be one of"):
+        emg_spec(name="u-emg", source_id="sid-u", channels=2, sample_rate=500.0, unit="mV-ish")
