@@ -130,6 +130,8 @@ def _sim_options(cfg: Config, role: str, **extra: Any) -> dict[str, Any]:
     out = dict(extra)
     if "seed" not in options:
         out["seed"] = int(cfg.get("session.seed"))
+    if role == "emg" and "mains_hz" not in options:  # the sim armband hums at the configured mains
+        out.setdefault("mains_hz", float(cfg.get("emg.mains_hz")))
     return out
 
 
@@ -320,6 +322,7 @@ def cmd_stream(args) -> int:
                     say(f"  {secs:6.1f} s  {summary.emg_samples} samples sent{extra}")
 
             summary = publish_emg(emg, name=args.name, seconds=args.seconds, session=session,
+                                  unit=getattr(args, "unit", "microvolts"),
                                   source_id=args.source_id, wait_consumer_s=args.wait_consumer,
                                   should_stop=stop.is_set, on_chunk=progress, on_ready=ready)
     finally:
@@ -900,6 +903,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--source-id", default=None, help="LSL source_id (default semgpbd-<host>-<name>)")
     s.add_argument("--wait-consumer", type=_number(float, 0.0, 3600.0), default=0.0, metavar="S",
                    help="wait up to S s for a receiver before the first sample")
+    s.add_argument("--unit", choices=["microvolts", "V"], default="microvolts",
+                   help="unit of the EMG samples on the wire (default microvolts, the XDF convention; "
+                        "V keeps the source's float32 volts bit for bit)")
     s.set_defaults(func=cmd_stream)
 
     s = sub.add_parser("demo", parents=[common], help="run a demo (default: wiring)")
