@@ -480,7 +480,7 @@ class FrankaArm(RobotArm):
             self._enter(mode)
 
     def _check_stiffness(self, k: np.ndarray, what: str = "stiffness") -> None:
-        over = np.nonzero(k > self._max_k)[0]
+        over = np.nonzero(~(k <= self._max_k))[0]  # fails closed on NaN
         if over.size:
             axis = ("x", "y", "z", "rx", "ry", "rz")[int(over[0])]
             raise ValueError(f"{what}[{axis}] = {k[over[0]]:g} is above the limit {self._max_k[over[0]]:g} "

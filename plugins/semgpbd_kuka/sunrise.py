@@ -302,7 +302,7 @@ class KukaSunriseArm(RobotArm):
                 step = float(np.linalg.norm(pose.position - ref.position))
                 dot = abs(float(np.dot(pose.orientation, ref.orientation)))
                 turn = 2.0 * math.acos(min(1.0, dot))
-                if step > self.max_step_m or turn > self.max_step_rad:
+                if not (step <= self.max_step_m and turn <= self.max_step_rad):  # fails closed on NaN
                     raise ValueError(f"commanded pose is {step * 1000:.1f} mm / {turn:.3f} rad from {what}; "
                                      f"the limit is max_step_m={self.max_step_m} m, max_step_rad="
                                      f"{self.max_step_rad} rad per command (interpolate the motion)")

@@ -227,8 +227,11 @@ class HandSynergyController:
                              f"{self.q_closed.shape}")
         self.lower = np.asarray(lower, dtype=float)
         self.upper = np.asarray(upper, dtype=float)
-        if self.lower.shape != (n,) or self.upper.shape != (n,) or np.any(self.lower > self.upper):
-            raise ValueError("joint limits must be two vectors of the postures' length with lower <= upper")
+        # written so that a NaN limit fails (NaN compares false): finite, and lower <= upper
+        if self.lower.shape != (n,) or self.upper.shape != (n,) or not (
+                np.isfinite(self.lower).all() and np.isfinite(self.upper).all() and (self.lower <= self.upper).all()):
+            raise ValueError("joint limits must be two vectors of finite values of the postures' length with "
+                             "lower <= upper")
         self.params = params
         self.joints_per_finger = joints_per_finger
         self.S_P = default_synergy_matrix(self.q_open, self.q_closed, joints_per_finger=joints_per_finger) \
@@ -247,6 +250,8 @@ class HandSynergyController:
     def reset(self, q: Sequence[float] | None = None) -> None:
         """References back to ``q`` (default: the open posture), gains to free space."""
         q = self.q_open if q is None else np.asarray(q, dtype=float)
+        if q.shape != self.lower.shape or not np.isfinite(q).all():
+            raise ValueError(f"reset() needs {self.lower.shape[0]} finite joint angles (rad), got {q!r}")
         self.reference = np.clip(q, self.lower, self.upper)
         self.velocity = np.zeros_like(self.reference)
         self.gains = np.array([self.params.k_bar] * 3 + [0.0, 0.0])

@@ -117,3 +117,38 @@ def test_a_non_finite_pose_on_the_approach_is_a_safety_stop(rig, doubles):
     rig.arm.bad, rig.arm.bad_after = "pose", 5
     with pytest.raises(SafetyStop, match="non-finite"):
         approach(doubles.descent(), rig.arm, rig.clock, stiffness_for=doubles.stiffness)
+
+
+# -- the other limit checks fail closed too ------------------------------------------------
+def _hand(lower, upper):
+    from semgpbd.control.hand_synergy import HandSynergyController
+
+    n = 15
+    return HandSynergyController(np.zeros(n), np.full(n, 1.0), lower, upper)
+
+
+@pytest.mark.parametrize("lower, upper", [
+    (np.full(15, NAN), np.full(15, 1.5)), (np.full(15, -0.1), np.full(15, NAN)),
+    (np.full(15, -INF), np.full(15, 1.5)), (np.full(15, 1.0), np.full(15, 0.5)),
+], ids=["nan-lower", "nan-upper", "inf-lower", "inverted"])
+def test_hand_joint_limits_that_are_not_finite_or_inverted_are_refused(lower, upper):
+    with pytest.raises(ValueError, match="joint limits"):
+        _hand(lower, upper)
+
+
+def test_a_hand_reset_to_a_non_finite_posture_is_refused():
+    h = _hand(np.full(15, -0.1), np.full(15, 1.5))
+    with pytest.raises(ValueError, match="finite joint angles"):
+        h.reset(np.full(15, NAN))
+    assert np.isfinite(h.reference).all()
+
+
+def test_franka_stiffness_check_fails_closed_on_a_nan_limit():
+    from types import SimpleNamespace
+
+    from semgpbd_franka.franka import FrankaArm
+
+    fake = SimpleNamespace(_max_k=np.array([NAN, 5000, 5000, 300, 300, 300.0]))
+    with pytest.raises(ValueError, match=r"stiffness\[x\]"):
+        FrankaArm._check_stiffness(fake, np.array([100.0, 100, 100, 10, 10, 10]))
+    FrankaArm._check_stiffness(SimpleNamespace(_max_k=np.full(6, 5000.0)), np.full(6, 100.0))  # a pass
