@@ -1,5 +1,8 @@
 """pytest fixtures of the KUKA Sunrise server emulator (loaded by :mod:`hil_fixtures.pytest_plugin`).
 
+- ``kuka_java_server`` / ``make_kuka_java_server(**options)``: the device-side Java server
+  (device_side/kuka_sunrise, built once per session; skipped only without ``javac``) with its
+  simulated robot, as :class:`hil_fixtures.kuka_sunrise.JavaSunriseServer`.
 - ``kuka_sunrise`` / ``make_kuka_sunrise(**options)``: :class:`hil_fixtures.kuka_sunrise.KukaSunriseEmulator`
   on 127.0.0.1 (a free port; ``.port`` / ``.url`` for the backend, ``.inject(...)``,
   ``.drop_connection()``, ``.sim_state()``, ``.apply_hand_force(...)``, ``.gripper_command(...)``,
@@ -25,3 +28,39 @@ def make_kuka_sunrise(request):
 def kuka_sunrise(make_kuka_sunrise):
     """A started KUKA Sunrise emulator without a scene (the bare arm), on a free loopback port."""
     return make_kuka_sunrise()
+
+
+@pytest.fixture(scope="session")
+def kuka_java_classes(tmp_path_factory):
+    """device_side/kuka_sunrise built once per session (its build.sh into a temporary dir);
+    skipped only when no ``javac`` is installed."""
+    import shutil
+
+    if shutil.which("javac") is None or shutil.which("java") is None:
+        pytest.skip("javac/java not found: the device-side KUKA Sunrise server (Java) cannot be built here")
+    from hil_fixtures.kuka_sunrise import build_java_server
+
+    return build_java_server(tmp_path_factory.mktemp("kuka-sunrise-java"))
+
+
+@pytest.fixture
+def make_kuka_java_server(kuka_java_classes):
+    """A factory of started device-side Java Sunrise servers (simulated robot), stopped at teardown."""
+    from hil_fixtures.kuka_sunrise import JavaSunriseServer
+
+    made = []
+
+    def make(**options):
+        srv = JavaSunriseServer(kuka_java_classes, **options).start()
+        made.append(srv)
+        return srv
+
+    yield make
+    for srv in made:
+        srv.stop()
+
+
+@pytest.fixture
+def kuka_java_server(make_kuka_java_server):
+    """The device-side Java Sunrise server with its simulated robot on a free loopback port."""
+    return make_kuka_java_server()

@@ -86,7 +86,8 @@ from hil_fixtures.emulator_base import TcpEmulator
 from hil_fixtures.faults import FaultPlan
 from hil_fixtures.signals import stop_event_on_signals
 
-__all__ = ["SunriseEvent", "KukaSunriseEmulator", "EmulatorGripper", "FAULTS", "main"]
+__all__ = ["SunriseEvent", "KukaSunriseEmulator", "EmulatorGripper", "FAULTS", "JavaSunriseServer",
+           "build_java_server", "JAVA_SERVER_DIR", "main"]
 
 FAULTS = ("drop", "garble", "delay", "nak", "interrupted", "no_reply", "mute")
 _GARBAGE = b"\x00\xff\x07 garbled reply \x7f\n"
@@ -865,6 +866,173 @@ def _rot(qxyzw) -> np.ndarray:
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+# -- the device-side Java server -------------------------------------------------------------
+#: device_side/kuka_sunrise (the Sunrise application; build.sh builds it)
+JAVA_SERVER_DIR = __import__("pathlib").Path(__file__).resolve().parent.parent / "device_side" / "kuka_sunrise"
+_JAVA_MODES = {"IDLE": "idle", "JOINT_SERVO": "joint_servo", "CART_SERVO": "cart_servo", "CI": "ci", "GC": "gc",
+               "PTP": "ptp", "HAND_GUIDING": "hand_guiding"}
+
+
+def build_java_server(out_dir, *, timeout_s: float = 240.0):
+    """Build device_side/kuka_sunrise into ``out_dir`` with its build.sh (javac: protocol +
+    simulated robot, the RoboticsAPI stub, the real robot against it); returns the classes
+    directory of the runnable part. RuntimeError with javac's output when the build fails."""
+    import pathlib
+    import subprocess
+
+    out = pathlib.Path(out_dir)
+    r = subprocess.run(["sh", str(JAVA_SERVER_DIR / "build.sh"), str(out)], capture_output=True, text=True,
+                       timeout=timeout_s)
+    if r.returncode != 0:
+        raise RuntimeError(f"device_side/kuka_sunrise/build.sh failed ({r.returncode}):\n{r.stdout}{r.stderr}")
+    return out / "classes"
+
+
+class JavaSunriseServer:
+    """The device-side Java Sunrise server (``org.semgpbd.sunrise.sim.SimMain``: the protocol
+    layer over the simulated robot, positions only) as a subprocess on a free loopback port.
+
+    ``port``/``url`` for the backend; ``log`` the commands it handled (:class:`SunriseEvent`,
+    read from the server's event lines, which it writes before each reply: every command whose
+    reply a client holds is in the log); :meth:`sim_state` the simulated robot after the last
+    command (``q``, ``tcp_position`` m, ``tcp_orientation``, ``setpoint`` (position, orientation),
+    ``mode``). Stopped by :meth:`stop` (stdin closed: the server holds and exits)."""
+
+    what = "kuka sunrise java server"
+
+    def __init__(self, classes_dir, *, hand_guiding_s: float = 5.0, start_timeout_s: float = 30.0) -> None:
+        self.classes_dir = str(classes_dir)
+        self.hand_guiding_s = float(hand_guiding_s)
+        self.start_timeout_s = float(start_timeout_s)
+        self.port: int | None = None
+        self._proc = None
+        self._buf = bytearray()
+        self._events: list[SunriseEvent] = []
+        self._last: dict[str, Any] | None = None
+        self._lock = threading.Lock()
+        self._drainer: threading.Thread | None = None
+        self._t0 = time.monotonic()
+        self.errors: list[BaseException] = []
+
+    @property
+    def url(self) -> str:
+        return f"tcp://127.0.0.1:{self.port}"
+
+    @property
+    def running(self) -> bool:
+        return self._proc is not None and self._proc.poll() is None
+
+    def start(self) -> "JavaSunriseServer":
+        import os
+        import subprocess
+
+        self._proc = subprocess.Popen(
+            ["java", "-cp", self.classes_dir, "org.semgpbd.sunrise.sim.SimMain", "--port", "0", "--events",
+             "--hand-guiding-s", repr(self.hand_guiding_s)],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        os.set_blocking(self._proc.stdout.fileno(), False)
+        deadline = time.monotonic() + self.start_timeout_s
+        while self.port is None:
+            if self._proc.poll() is not None or time.monotonic() > deadline:
+                err = self._proc.stderr.read().decode(errors="replace") if self._proc.poll() is not None else ""
+                self.stop()
+                raise RuntimeError(f"the Java Sunrise server did not start within {self.start_timeout_s} s: {err}")
+            select.select([self._proc.stdout], [], [], 0.05)
+            with self._lock:
+                self._drain()
+        self._drainer = threading.Thread(target=self._drain_loop, name="kuka-java-drain", daemon=True)
+        self._drainer.start()
+        return self
+
+    def __enter__(self) -> "JavaSunriseServer":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def stop(self) -> None:
+        p, self._proc = self._proc, None
+        if p is None:
+            return
+        try:
+            p.stdin.close()               # SimMain stops the server when stdin closes
+            p.wait(5.0)
+        except Exception:                 # pragma: no cover - a stuck JVM
+            p.kill()
+            p.wait(5.0)
+        finally:
+            for f in (p.stdout, p.stderr):
+                try:
+                    f.close()
+                except Exception:  # pragma: no cover
+                    pass
+
+    # the event lines ----------------------------------------------------------------------
+    def _drain_loop(self) -> None:
+        while True:
+            p = self._proc
+            if p is None:
+                return
+            try:
+                select.select([p.stdout], [], [], 0.05)
+                with self._lock:
+                    self._drain()
+            except (OSError, ValueError):
+                return
+
+    def _drain(self) -> None:
+        import os
+
+        p = self._proc
+        if p is None:
+            return
+        while True:
+            try:
+                chunk = os.read(p.stdout.fileno(), 65536)
+            except BlockingIOError:
+                break
+            if not chunk:
+                break
+            self._buf += chunk
+        while (i := self._buf.find(b"\n")) >= 0:
+            line = self._buf[:i].decode("ascii", "replace")
+            del self._buf[:i + 1]
+            self._line(line)
+
+    def _line(self, line: str) -> None:
+        if line.startswith("semgpbd-sunrise listening on "):
+            self.port = int(line.rsplit(":", 1)[1])
+            return
+        parts = line.split("\t")
+        if len(parts) != 7 or parts[0] != "EV":
+            return
+        _, name, reply, mode, values, tool, q = parts
+
+        def nums(text: str) -> tuple[float, ...]:
+            return tuple(float(t) for t in text.split("_") if t)
+        mode = _JAVA_MODES.get(mode, mode.lower())
+        self._events.append(SunriseEvent(time.monotonic() - self._t0, name, nums(values), mode, reply))
+        pose = sp.frame_to_pose(nums(tool))
+        self._last = {"q": np.array(nums(q)), "tcp_position": pose.position, "tcp_orientation": pose.orientation,
+                      "setpoint": (pose.position, pose.orientation, None, None), "mode": mode}
+
+    @property
+    def log(self) -> list[SunriseEvent]:
+        with self._lock:
+            self._drain()
+            return list(self._events)
+
+    def servo_events(self) -> list[SunriseEvent]:
+        return [e for e in self.log if e.cmd == "sgCi"]
+
+    def sim_state(self) -> dict[str, Any]:
+        with self._lock:
+            self._drain()
+            if self._last is None:
+                raise RuntimeError("the Java Sunrise server has handled no command yet")
+            return dict(self._last)
 
 
 def main(argv: list[str] | None = None) -> int:

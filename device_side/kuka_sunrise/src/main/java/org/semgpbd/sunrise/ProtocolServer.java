@@ -248,6 +248,7 @@ public final class ProtocolServer {
             submit(new Callable<String>() {
                 public String call() {
                     holdOnMain();
+                    event("disconnect", null, "hold");
                     return null;
                 }
             });
