@@ -6,9 +6,13 @@ Layout (``format`` = "semgpbd.calibration", ``version`` = 1)::
      "source": {...}, "sample_rate": 1000.0, "channels": 8,
      "synergies": [[s_ext, s_flex] × channels], "k_ext": .., "k_flex": ..,
      "closure_a": .., "closure_b": .., "deadzone": 0.1,
-     "filter": {FilterSpec fields}, "quality": {"vaf": .., ...}, "protocol": [phases]}
+     "filter": {FilterSpec fields}, "quality": {"vaf": .., ...}, "protocol": [phases],
+     "assessment": {"grade": "good"|"usable", "gates": {name: {"figure", "threshold",
+                    "pass", ...}}, ...}}
 
-Loading checks every field and raises :class:`ProgramFormatError` naming the one at fault.
+``assessment`` (the calibration gates, docs/calibration.md) is optional: files written
+before the gates existed load with ``assessment = None``. Loading checks every field and
+raises :class:`ProgramFormatError` naming the one at fault.
 """
 
 from __future__ import annotations
@@ -55,6 +59,34 @@ def _number(doc: dict, key: str, path: str | None, *, positive: bool = False) ->
     if positive and v <= 0:
         raise _fail(path, key, f"must be > 0, got {v!r}")
     return float(v)
+
+
+def _assessment(doc: dict, path: str | None) -> dict[str, Any] | None:
+    """The optional gates' assessment: None (older files), or grade + gates checked."""
+    a = doc.get("assessment")
+    if a is None:
+        return None
+    if not isinstance(a, dict):
+        raise _fail(path, "assessment", f"must be an object or null, got {type(a).__name__}")
+    if a.get("grade") not in ("good", "usable"):
+        raise _fail(path, "assessment.grade", f"must be 'good' or 'usable' (a refused calibration "
+                    f"is never saved), got {a.get('grade')!r}")
+    gates = a.get("gates")
+    if not isinstance(gates, dict):
+        raise _fail(path, "assessment.gates", "must be an object of gates")
+    for name, g in gates.items():
+        where = f"assessment.gates.{name}"
+        if not isinstance(g, dict):
+            raise _fail(path, where, "must be an object")
+        for key in ("figure", "threshold"):
+            v = g.get(key)
+            if key == "figure" and v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise _fail(path, where, f"'{key}' must be a finite number, got {v!r}")
+        if not isinstance(g.get("pass"), bool):
+            raise _fail(path, where, f"'pass' must be true or false, got {g.get('pass')!r}")
+    return a
 
 
 def calibration_from_doc(doc: Any, path: str | None = None) -> Calibration:
@@ -113,10 +145,11 @@ def calibration_from_doc(doc: Any, path: str | None = None) -> Calibration:
     protocol = doc.get("protocol", [])
     if not isinstance(protocol, list):
         raise _fail(path, "protocol", "must be a list of phases")
+    assessment = _assessment(doc, path)
     return Calibration(sample_rate=fs, channels=ch, synergies=M, k_ext=k_ext, k_flex=k_flex,
                        closure_a=a, closure_b=b, deadzone=dz, filter=filt,
                        quality={k: float(v) for k, v in quality.items()}, protocol=protocol,
-                       version=CALIBRATION_VERSION)
+                       version=CALIBRATION_VERSION, assessment=assessment)
 
 
 def load_calibration(path: str | os.PathLike) -> Calibration:
