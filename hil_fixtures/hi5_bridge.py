@@ -26,13 +26,22 @@ kind            effect on the matching command
 
 By hand: ``python -m hil_fixtures.hi5_bridge --port 7020`` serves until Ctrl-C and prints
 each motor command (``!`` marks one faster than 1 Hz).
+
+:class:`Hi5BridgeProgram` runs the same tests against the bridge program itself
+(``device_side/hi5_bridge``, C# on Mono, simulated motor): a relay in between applies the
+faults above and drives the program's clock from the test's clock.
 """
 
 from __future__ import annotations
 
 import argparse
+import socket
+import subprocess
+import threading
+import time
 from dataclasses import dataclass
-from typing import Callable
+from pathlib import Path
+from typing import Callable, Sequence
 
 from semgpbd.clock import Clock
 from semgpbd.errors import ProtocolError
@@ -42,7 +51,7 @@ from hil_fixtures.emulator_base import TcpEmulator
 from hil_fixtures.faults import FaultPlan
 from hil_fixtures.signals import stop_event_on_signals
 
-__all__ = ["Hi5Event", "Hi5BridgeEmulator", "FAULTS", "main"]
+__all__ = ["Hi5Event", "Hi5BridgeEmulator", "Hi5BridgeProgram", "FAULTS", "BRIDGE_DIR", "bridge_command", "main"]
 
 FAULTS = ("drop", "garbage", "error", "delay", "no_reply")
 
@@ -182,6 +191,203 @@ class Hi5BridgeEmulator(TcpEmulator[Hi5Event]):
         self._emit(Hi5Event(t, req.hand, req.cmd, ms=req.ms, duty=req.duty, period_ms=req.period_ms,
                              interval_s=interval, too_fast=too_fast, id=req.id))
         return hp.encode_reply(req.id)
+
+
+#: the bridge program's sources (``make -C`` this directory builds it)
+BRIDGE_DIR = Path(__file__).resolve().parent.parent / "device_side" / "hi5_bridge"
+
+
+def bridge_command(*, build: bool = True) -> list[str]:
+    """The command that runs the Hi5 bridge program with its simulated motor (``mono
+    build/hi5-bridge.exe``), (re)built first with ``make`` when ``build``; RuntimeError with
+    the make output when that fails."""
+    if build:
+        done = subprocess.run(["make", "-s", "-C", str(BRIDGE_DIR)], capture_output=True, text=True, timeout=300)
+        if done.returncode != 0:
+            raise RuntimeError(f"building the Hi5 bridge failed (needs mcs, Debian mono-mcs):\n"
+                               f"{done.stdout}{done.stderr}")
+    return ["mono", str(BRIDGE_DIR / "build" / "hi5-bridge.exe")]
+
+
+class Hi5BridgeProgram(Hi5BridgeEmulator):
+    """The bridge program as an external process, behind the emulator's url and faults.
+
+    ``command`` starts the program (:func:`bridge_command`); it is run with its simulated
+    motor, ``--external-clock`` (each request is preceded by ``time <clock.now()>`` on its
+    stdin, so it shares the test's clock, simulated or not), and the hands, rate, identity
+    and protocol options given here. Every request line is relayed verbatim to it over TCP and
+    its reply relayed back, with the injected fault applied as the emulator applies it
+    (``drop``, ``error`` are the relay's own: the request never reaches the program).
+
+    The program always enforces the rate limit (it is ``strict``). :attr:`log` holds the
+    motor commands it accepted, as the emulator logs them; :attr:`sdk_calls` what its
+    simulated motor was called with: ``(t, hand, ms)``.
+    """
+
+    title = what = "hi5 bridge program"
+    thread_name = "hi5-bridge-program"
+
+    def __init__(self, command: Sequence[str], *, port: int = 0, clock: Clock | None = None,
+                 hands: tuple[str, ...] = hp.HANDS, max_rate_hz: float = 1.0, rate_tolerance_s: float = 0.05,
+                 strict: bool = True, protocol: int = hp.PROTOCOL_VERSION, model: str = "Noitom Hi5 (emulated)",
+                 firmware: str = "emu-1.0", serial: str = "HI5-EMU-0001",
+                 on_event: Callable[[Hi5Event], None] | None = None, start_timeout: float = 30.0,
+                 reply_timeout: float = 2.0) -> None:
+        super().__init__(port=port, clock=clock, hands=hands, max_rate_hz=max_rate_hz,
+                         rate_tolerance_s=rate_tolerance_s, strict=True, protocol=protocol, model=model,
+                         firmware=firmware, serial=serial, on_event=on_event)
+        self.command = tuple(command) + (
+            "--port", "0", "--external-clock", "--hands", ",".join(hands), "--max-rate-hz", repr(float(max_rate_hz)),
+            "--rate-tolerance-ms", repr(rate_tolerance_s * 1000.0), "--model", model, "--firmware", firmware,
+            "--serial", serial, "--protocol", str(protocol))
+        self.start_timeout = start_timeout
+        self.reply_timeout = reply_timeout
+        self._proc: subprocess.Popen | None = None
+        self._reader: threading.Thread | None = None
+        self._bridge_port: int | None = None
+        self._up: socket.socket | None = None
+        self._up_decoder = hp.LineDecoder()
+        self._trace = threading.Condition()
+        self._counts = {"TIME": 0, "DISCONNECT": 0, "FAIL": 0}
+        self._sdk: list[tuple[float, str, int]] = []
+        self._line = b""
+
+    @property
+    def sdk_calls(self) -> list[tuple[float, str, int]]:
+        with self._trace:
+            return list(self._sdk)
+
+    def fail_sdk(self, hand: str, count: int = 1, timeout: float = 2.0) -> None:
+        """Make the simulated motor's next ``count`` calls for ``hand`` fail (sdk_error)."""
+        self._tell(f"fail {hand} {int(count)}", "FAIL", timeout)
+
+    # the process -----------------------------------------------------------------------
+    def _open_transport(self) -> None:
+        proc = subprocess.Popen(self.command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=subprocess.DEVNULL, text=True, bufsize=1)
+        self._proc = proc
+        self._reader = threading.Thread(target=self._read_trace, args=(proc,), daemon=True,
+                                        name="semgpbd-hi5-bridge-trace")
+        self._reader.start()
+        with self._trace:
+            if not self._trace.wait_for(lambda: self._bridge_port is not None or proc.poll() is not None,
+                                        self.start_timeout) or self._bridge_port is None:
+                self._end_program()
+                raise RuntimeError(f"{' '.join(self.command)} printed no 'LISTEN <port>' within "
+                                   f"{self.start_timeout} s (exit code {proc.returncode})")
+        super()._open_transport()
+
+    def _close_transport(self) -> None:
+        super()._close_transport()
+        self._end_program()
+
+    def _end_program(self) -> None:
+        proc, self._proc = self._proc, None
+        if proc is None:
+            return
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=3.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=3.0)
+        if self._reader is not None:
+            self._reader.join(2.0)
+            self._reader = None
+        for f in (proc.stdin, proc.stdout):
+            try:
+                f.close()
+            except OSError:
+                pass
+
+    def _read_trace(self, proc: subprocess.Popen) -> None:
+        for line in proc.stdout:
+            w = line.split()
+            if not w:
+                continue
+            with self._trace:
+                if w[0] == "LISTEN" and len(w) == 2:
+                    self._bridge_port = int(w[1])
+                elif w[0] == "SDK" and len(w) == 4:
+                    self._sdk.append((float(w[1]), w[2], int(w[3])))
+                elif w[0] in self._counts:
+                    self._counts[w[0]] += 1
+                self._trace.notify_all()
+        with self._trace:
+            self._trace.notify_all()
+
+    def _tell(self, line: str, ack: str, timeout: float) -> None:
+        proc = self._proc
+        if proc is None or proc.poll() is not None:
+            raise RuntimeError("the hi5 bridge program is not running")
+        with self._trace:
+            n = self._counts[ack]
+            proc.stdin.write(line + "\n")
+            proc.stdin.flush()
+            if not self._trace.wait_for(lambda: self._counts[ack] > n, timeout):
+                raise RuntimeError(f"the hi5 bridge program did not acknowledge {line!r} within {timeout} s")
+
+    # relay -----------------------------------------------------------------------------
+    def _forward(self, line: bytes) -> bytes:
+        """Send one request line to the program (its clock set to ours first); its reply line."""
+        self._tell(f"time {self.clock.now()!r}", "TIME", self.reply_timeout)
+        if self._up is None:
+            self._up = socket.create_connection(("127.0.0.1", self._bridge_port), timeout=self.reply_timeout)
+            self._up.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self._up_decoder.reset()
+        self._up.sendall(line + b"\n")
+        deadline = time.monotonic() + self.reply_timeout
+        while (reply := self._up_decoder.next_line()) is None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise RuntimeError(f"the hi5 bridge program did not answer {line[:80]!r} within {self.reply_timeout} s")
+            self._up.settimeout(left)
+            try:
+                data = self._up.recv(4096)
+            except socket.timeout:
+                continue
+            if not data:
+                raise RuntimeError("the hi5 bridge program closed the connection")
+            self._up_decoder.feed(data)
+        return reply + b"\n"
+
+    def _reset_connection(self, *, had_client: bool) -> None:
+        up, self._up = self._up, None
+        if up is not None:
+            with self._trace:
+                n = self._counts["DISCONNECT"]
+            up.close()
+            if not self._stop.is_set():  # the program releases the motors when its client goes
+                with self._trace:
+                    if not self._trace.wait_for(lambda: self._counts["DISCONNECT"] > n, self.reply_timeout):
+                        self.errors.append(RuntimeError("the hi5 bridge program did not notice its client leave"))
+        super()._reset_connection(had_client=had_client)
+
+    def _handle(self, line: bytes) -> None:
+        self._line = line
+        try:
+            hp.decode_request(line)
+        except hp.BadRequest:  # the program decides what a bad line gets
+            self.bad_requests += 1
+            self._send_bytes(self._forward(line))
+            return
+        super()._handle(line)
+
+    def _execute(self, req: hp.Request) -> bytes:
+        reply = self._forward(self._line)
+        if req.cmd == "hello":
+            self.hellos += 1
+            return reply
+        if hp.decode_reply(reply).ok:  # the program did it: log it as the emulator does
+            t = self.clock.now()
+            last = self._last_cmd_t.get(req.hand)
+            interval = None if last is None else t - last
+            too_fast = interval is not None and interval < 1.0 / self.max_rate_hz - self.rate_tolerance_s
+            self._last_cmd_t[req.hand] = t
+            self._emit(Hi5Event(t, req.hand, req.cmd, ms=req.ms, duty=req.duty, period_ms=req.period_ms,
+                                 interval_s=interval, too_fast=too_fast, id=req.id))
+        return reply
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -4,6 +4,10 @@ Most tests share a :class:`SimClock` between the backend and the emulator, so th
 schedule is exact and no test sleeps through it (they never advance the clock while the
 sender thread may be mid-send, so the emulator stamps each command with its send time); one
 test runs the rate limit in real time.
+Each test runs twice: against the Python emulator and against the device program, the bridge
+program of ``device_side/hi5_bridge`` (C# on Mono, simulated motor) behind a relay that applies
+the same faults and sets the program's clock to the test's before each request
+(:class:`hil_fixtures.hi5_bridge.Hi5BridgeProgram`).
 Device calls go through ``hil_guard.call`` (hangs and unhandled exceptions are counted).
 """
 
@@ -15,6 +19,8 @@ import time
 
 import pytest
 
+from hil_fixtures.hi5_bridge import Hi5BridgeEmulator, Hi5BridgeProgram, bridge_command
+from hil_fixtures.pytest_plugin import _emulators
 from hil_fixtures.waiting import wait_for
 from semgpbd.clock import SimClock
 from semgpbd.drivers.vibrotactile import Pattern, Pulse
@@ -29,6 +35,33 @@ LIMIT = TIMEOUT + SLACK
 FB1 = Pattern("FB#1", (Pulse(0.0, 1.0),))
 FB2 = Pattern("FB#2", (Pulse(0.0, 0.25), Pulse(0.5, 0.25)))
 SPACED = Pattern("spaced", (Pulse(0.0, 0.25), Pulse(1.2, 0.5)))  # playable pulse by pulse at 1 Hz
+
+
+DEVICES = ("python emulator", "device program")
+
+
+@pytest.fixture(scope="session")
+def hi5_program() -> list[str]:
+    """The bridge program (built here with make when missing or out of date)."""
+    return bridge_command()
+
+
+@pytest.fixture(params=DEVICES)
+def make_hi5_bridge(request):
+    """The plugin's factory, once per device: the emulator, then the bridge program."""
+    if request.param == "python emulator":
+        cls = Hi5BridgeEmulator
+    else:
+        cmd = request.getfixturevalue("hi5_program")
+        def cls(**options):
+            return Hi5BridgeProgram(cmd, **options)
+    yield from _emulators(request, cls, request.param)
+
+
+@pytest.fixture
+def make_hi5_emulator(request):
+    """The Python emulator alone (its lenient mode and its sockets)."""
+    yield from _emulators(request, Hi5BridgeEmulator, "hi5 bridge emulator")
 
 
 @pytest.fixture
@@ -293,8 +326,8 @@ def test_flush_with_a_schedule_that_cannot_finish_times_out(bridge, glove, clock
 
 
 # -- the emulator by itself ------------------------------------------------------------------
-def test_the_emulator_flags_commands_faster_than_1_hz_and_answers_bad_lines(make_hi5_bridge, clock):
-    bridge = make_hi5_bridge(clock=clock)
+def test_the_emulator_flags_commands_faster_than_1_hz_and_answers_bad_lines(make_hi5_emulator, clock):
+    bridge = make_hi5_emulator(clock=clock)
     with socket.create_connection(("127.0.0.1", bridge.port), timeout=2.0) as s:
         f = s.makefile("rwb")
         for line in (hp.encode_vibrate(1, "left", 100), hp.encode_vibrate(2, "left", 100), b"nonsense\n",
@@ -309,8 +342,8 @@ def test_the_emulator_flags_commands_faster_than_1_hz_and_answers_bad_lines(make
     assert bridge.rate_violations == 1 and bridge.bad_requests == 1
 
 
-def test_the_emulator_binds_loopback_only_and_closes_its_sockets(make_hi5_bridge):
-    bridge = make_hi5_bridge()
+def test_the_emulator_binds_loopback_only_and_closes_its_sockets(make_hi5_emulator):
+    bridge = make_hi5_emulator()
     assert bridge.url.startswith("tcp://127.0.0.1:") and bridge._server.getsockname()[0] == "127.0.0.1"
     port = bridge.port
     bridge.stop()
