@@ -1,4 +1,4 @@
-"""Dynamixel benchmark: one UB Hand bus cycle's packet work (protocols.md §3) without I/O.
+"""Dynamixel benchmark: one UB Hand bus cycle's packet work (docs/protocols/dynamixel.md) without I/O.
 
 ``dynamixel_sync_cycle_us_median``: encode one SYNC_WRITE of 15 goal positions and decode the
 15 status packets of 15 READs of present position (the wire bytes prebuilt, fed to the

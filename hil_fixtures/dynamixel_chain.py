@@ -1,6 +1,6 @@
 """Emulator of a chain of Dynamixel RX-24F servos (Protocol 1.0) on a pseudo-terminal pair.
 
-It speaks :mod:`semgpbd_dynamixel.protocol1` (protocols.md §3) on the master side of
+It speaks :mod:`semgpbd_dynamixel.protocol1` (docs/protocols/dynamixel.md) on the master side of
 ``os.openpty()`` in a thread; the backend opens the slave side like a USB2Dynamixel / U2D2
 adapter. :attr:`url` is a symlink that stays the same across :meth:`disconnect` /
 :meth:`reconnect`.
@@ -25,7 +25,7 @@ Physics (advanced to the clock each time a packet arrives): with torque enabled,
 present position follows the goal as a first-order lag (time constant ``tau_s``, default
 20 ms) whose speed is capped at the moving speed (0 = the no-load maximum, 1023 units ≈
 114 rpm [verify]); :meth:`block` puts an obstacle at a position the servo cannot pass.
-Present load is the RX compliance model (protocols.md §3, e-manual compliance figure
+Present load is the RX compliance model (docs/protocols/dynamixel.md, e-manual compliance figure
 [verify]): 0 inside the compliance margin, rising linearly to the torque limit at the
 compliance slope — seed 002 eq. 6's τ = K_m (θ_ref − θ) — with bit 10 set for CW (goal
 below the present position, pushing towards lower positions). Present speed is the current rate, in the same sign form.

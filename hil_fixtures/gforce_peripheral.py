@@ -5,7 +5,7 @@ backends talk to: :class:`FakeScanner` answers ``find_device_by_name/address`` l
 ``bleak.BleakScanner`` and :class:`FakeClient` has ``bleak.BleakClient``'s async surface
 (``connect``, ``disconnect``, ``start_notify``, ``stop_notify``, ``write_gatt_char``,
 ``read_gatt_char``, ``mtu_size``, ``is_connected``, plus ``request_mtu``). Everything on the
-wire is the real protocol (protocols.md §1, :mod:`semgpbd_gforce.gforce_protocol`): the
+wire is the real protocol (docs/protocols/gforcepro.md, :mod:`semgpbd_gforce.gforce_protocol`): the
 peripheral parses the command bytes written to ffe1 (reassembling ``[0xFF, k, chunk]``
 pieces), answers ``[code, cmd, data]`` notifications on ffe1, and once 0x3F, 0x4F EMG_RAW
 and the ffe2 CCCD are set it notifies ``[0x08, payload]`` EMG packets on ffe2: 8-bit (16
@@ -107,7 +107,7 @@ class GForcePeripheral:
 
     ``name`` (advertised; registry key), ``seed`` / ``script`` (the synthetic subject),
     ``full_scale_v`` (±V the ADC codes span, as the backend's), ``max_rate_8bit`` /
-    ``max_rate_12bit`` (Hz it accepts: 1000 / 500, the **[verify]** limits of protocols.md),
+    ``max_rate_12bit`` (Hz it accepts: 1000 / 500, the **[verify]** limits of docs/protocols/gforcepro.md),
     ``mtu`` (largest ATT MTU it grants, 247), ``battery`` (%), ``clock``, ``speed`` (SimClock
     only: sim seconds per real second at most), ``model``, ``serial``, ``firmware``,
     ``loop_s`` (None: synthesise the signal continuously; a number: synthesise that many

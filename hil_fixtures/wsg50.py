@@ -3,7 +3,7 @@
 It binds 127.0.0.1 only (port 0 picks a free one, for tests), serves one client at a time
 from one thread, and runs the finger mechanics on the same thread every ``tick_s`` (2 ms).
 
-What it does (protocols.md §2; behaviour marked [verify] is our reading, not the manual's):
+What it does (docs/protocols/wsg50.md; behaviour marked [verify] is our reading, not the manual's):
 
 - Motion commands (0x20 homing, 0x21 pre-position, 0x25 grasp, 0x26 release) answer
   E_CMD_PENDING at once and a second frame with the final status when the motion ends:
@@ -708,7 +708,7 @@ class Wsg50Emulator(TcpEmulator[Wsg50Event]):
         return wp.f32_data(r.force_n)
 
     def system_state(self) -> SystemState:
-        """The system-state flags now (bits of protocols.md §2)."""
+        """The system-state flags now (bits of docs/protocols/wsg50.md)."""
         g, r = self._g, self._reading
         s = SystemState(0)
         soft = g.soft

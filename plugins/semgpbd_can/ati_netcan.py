@@ -1,6 +1,6 @@
 """``force/ati-netcan``: an ATI Net CAN OEM six-axis force/torque sensor on a CAN bus.
 
-The wire protocol is in :mod:`semgpbd_can.ati_netcan_protocol` (protocols.md §6; the public
+The wire protocol is in :mod:`semgpbd_can.ati_netcan_protocol` (docs/protocols/can-ft.md; the public
 ROS driver ``ati_netcanoem_ft_driver``); this module puts it on a python-can bus
 (:class:`semgpbd_can.can_link.CanLink`).
 """

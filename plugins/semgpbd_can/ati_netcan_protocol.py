@@ -1,6 +1,6 @@
 """Wire protocol of the ATI Net CAN OEM force/torque sensor, pure encode/decode functions.
 
-Facts from protocols.md §6 and the public ROS driver (namespace ``ati_netcanoem_ft_driver``,
+Facts from docs/protocols/can-ft.md and the public ROS driver (namespace ``ati_netcanoem_ft_driver``,
 ``ati_netcanoem_ft_driver.cpp/.hpp``; related: griloHBG/ati-netcanoem-cpp). No official ATI
 manual was found; values marked [verify] are configurable in the backend. Nothing here does
 I/O; every decoding failure raises :class:`semgpbd.errors.ProtocolError`.
@@ -41,7 +41,7 @@ Any bit set means the reading must not be trusted (the public driver stops on an
 bit 0 watchdog reset, 1 DAC/ADC check too high, 2 DAC/ADC check too low, 3 artificial ground
 out of range, 4 supply voltage too high, 5 supply voltage too low, **6 bad calibration**,
 **7 EEPROM failure**, 8 invalid configuration, 11 temperature too high, 12 temperature too
-low, **14 CAN bus error**, **15 any error** (bold: protocols.md; the rest: the ROS driver's
+low, **14 CAN bus error**, **15 any error** (bold: docs/protocols/can-ft.md; the rest: the ROS driver's
 ``STATUS_CODE_BITMASK``).
 
 Pairing

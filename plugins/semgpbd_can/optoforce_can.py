@@ -1,6 +1,6 @@
 """``force/optoforce-can``: an OptoForce OMD 3-axis force sensor streaming on a CAN bus.
 
-The wire protocol is in :mod:`semgpbd_can.optoforce_protocol` (protocols.md §6;
+The wire protocol is in :mod:`semgpbd_can.optoforce_protocol` (docs/protocols/can-ft.md;
 open-dynamic-robot-initiative/blmc_drivers ``src/optoforce_can.c``); this module puts it on
 a python-can bus (:class:`semgpbd_can.can_link.CanLink`).
 """
@@ -25,7 +25,7 @@ from semgpbd_can.can_sensor import CanForceSensor, positive
 __all__ = ["OptoForceCanForceSensor", "DEFAULT_COUNTS_PER_NEWTON"]
 
 #: counts per N for Fx, Fy, Fz when no calibration report is given [verify per sensor]:
-#: blmc_drivers' defaults for Fx/Fy (10000 counts at 20 N) and protocols.md's example
+#: blmc_drivers' defaults for Fx/Fy (10000 counts at 20 N) and docs/protocols/can-ft.md's example
 #: report for Fz (16037 counts at 40 N)
 DEFAULT_COUNTS_PER_NEWTON = (500.0, 500.0, 16037 / 40)
 

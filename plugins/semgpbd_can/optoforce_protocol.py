@@ -1,6 +1,6 @@
 """Wire protocol of the OptoForce OMD 3-axis force sensor on CAN, pure encode/decode functions.
 
-Facts from protocols.md §6 and the public driver open-dynamic-robot-initiative/blmc_drivers
+Facts from docs/protocols/can-ft.md and the public driver open-dynamic-robot-initiative/blmc_drivers
 ``src/optoforce_can.c`` / ``include/blmc_can/optoforce_can.h`` (commit a97344e fixed the
 config checksum byte order). Nothing here does I/O; every decoding failure raises
 :class:`semgpbd.errors.ProtocolError`.

@@ -2,7 +2,7 @@
 
 The wire protocol (frames, commands, DATA layout, CRC, test vectors) is defined in
 :mod:`semgpbd_cerebro.cerebro_protocol` — to be confirmed against the board firmware
-(protocols.md §8); this module puts it on a :class:`SerialTransport`.
+(docs/protocols/cerebro.md); this module puts it on a :class:`SerialTransport`.
 """
 
 from __future__ import annotations

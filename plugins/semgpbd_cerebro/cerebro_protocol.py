@@ -1,6 +1,6 @@
 """Wire protocol of the Cerebro sEMG board (University of Bologna), pure encode/decode.
 
-Nothing about the board's stream is public (protocols.md §8), so this module *defines* a
+Nothing about the board's stream is public (docs/protocols/cerebro.md), so this module *defines* a
 framing for it; **to be confirmed against the board firmware** — every choice that the
 firmware may make differently (sample format, scale, baud rate, samples per frame) is a
 backend option. No I/O here; every decoding failure raises :class:`ProtocolError`.

@@ -1,11 +1,11 @@
 """A Dynamixel Protocol 1.0 bus client on a serial port (:class:`DynamixelBus`).
 
-The packets are :mod:`semgpbd_dynamixel.protocol1`'s (protocols.md §3); this module puts
+The packets are :mod:`semgpbd_dynamixel.protocol1`'s (docs/protocols/dynamixel.md); this module puts
 them on a :class:`~semgpbd.drivers.transports.SerialTransport` (``serial_for_url``: a
 device path, ``serial:///dev/ttyUSB0?baud=1000000``, ``loop://``, ``socket://``, a pty) and
 waits for the status packets, one exchange at a time.
 
-Who answers (the servo's *status return level*, address 16, protocols.md §3): 0 → only PING,
+Who answers (the servo's *status return level*, address 16, docs/protocols/dynamixel.md): 0 → only PING,
 1 → PING and READ, 2 → every instruction. Broadcast (id 254) and SYNC_WRITE never get a
 status. The bus must be told the level the servos are set to (``status_return_level``);
 it then waits for exactly the replies that will come.

@@ -1,6 +1,6 @@
 """Dynamixel Protocol 1.0 and the RX-24F control table: a pure codec (no I/O).
 
-Wire facts (protocols.md §3; ROBOTIS DynamixelSDK ``protocol1_packet_handler.py`` /
+Wire facts (docs/protocols/dynamixel.md; ROBOTIS DynamixelSDK ``protocol1_packet_handler.py`` /
 ``robotis_def.py``, dynamixel-workbench ``dynamixel_item.cpp`` items_RX):
 
 - instruction packet ``FF FF ID LEN INST P… CHK``, status packet ``FF FF ID LEN ERR P… CHK``,
@@ -13,7 +13,7 @@ Wire facts (protocols.md §3; ROBOTIS DynamixelSDK ``protocol1_packet_handler.py
   0x10 checksum, 0x20 overload, 0x40 instruction; bit 7 is unused and an error byte above
   0x7F is refused (as the SDK's ``rxPacket`` does).
 
-Test vectors (protocols.md §3): ping ID 1 ``ff ff 01 02 01 fb``; read present position
+Test vectors (docs/protocols/dynamixel.md): ping ID 1 ``ff ff 01 02 01 fb``; read present position
 ``ff ff 01 04 02 24 02 d2``; goal position 512 ``ff ff 01 05 03 1e 00 02 d6``; torque on
 ``ff ff 01 04 03 18 01 de``.
 
@@ -59,13 +59,13 @@ REG_WRITE = 0x04
 ACTION = 0x05
 FACTORY_RESET = 0x06
 SYNC_WRITE = 0x83
-BULK_READ = 0x92  # MX series only in 1.0 (protocols.md §3 [verify]); not sent by this package
+BULK_READ = 0x92  # MX series only in 1.0 (docs/protocols/dynamixel.md [verify]); not sent by this package
 
 INSTRUCTION_NAMES: dict[int, str] = {PING: "PING", READ: "READ", WRITE: "WRITE", REG_WRITE: "REG_WRITE",
                                      ACTION: "ACTION", FACTORY_RESET: "FACTORY_RESET",
                                      SYNC_WRITE: "SYNC_WRITE", BULK_READ: "BULK_READ"}
 
-#: status error bits → the names the ROBOTIS e-manual / SDK give them (protocols.md §3)
+#: status error bits → the names the ROBOTIS e-manual / SDK give them (docs/protocols/dynamixel.md)
 ERROR_BITS: dict[int, str] = {
     0x01: "input voltage",
     0x02: "angle limit",
@@ -125,7 +125,7 @@ def encode_status(dxl_id: int, error: int = 0, params: bytes | bytearray = b"") 
 
 
 def encode_ping(dxl_id: int) -> bytes:
-    """PING (0x01); protocols.md §3 vector: ID 1 → ``ff ff 01 02 01 fb``."""
+    """PING (0x01); docs/protocols/dynamixel.md vector: ID 1 → ``ff ff 01 02 01 fb``."""
     return encode_instruction(dxl_id, PING)
 
 
@@ -167,7 +167,7 @@ def encode_action(dxl_id: int = BROADCAST_ID) -> bytes:
 
 def encode_sync_write(address: int, data_length: int, data: Mapping[int, bytes | bytearray]) -> bytes:
     """SYNC_WRITE (0x83) to broadcast: ``FF FF FE LEN 83 addr n {id, data×n}… CHK``,
-    LEN = (n+1)·N + 4 (protocols.md §3). ``data`` maps servo id → its ``data_length`` bytes."""
+    LEN = (n+1)·N + 4 (docs/protocols/dynamixel.md). ``data`` maps servo id → its ``data_length`` bytes."""
     _check_byte("address", address)
     if isinstance(data_length, bool) or not isinstance(data_length, int) or not 1 <= data_length <= 0xFF:
         raise ValueError(f"data_length must be 1..255 bytes per servo, got {data_length!r}")
@@ -191,7 +191,7 @@ def encode_sync_write(address: int, data_length: int, data: Mapping[int, bytes |
 
 
 def error_names(error: int) -> tuple[str, ...]:
-    """The names of the bits set in a status error byte (protocols.md §3), lowest bit first.
+    """The names of the bits set in a status error byte (docs/protocols/dynamixel.md), lowest bit first.
 
     A byte above 0x7F (bit 7 is unused) is not a status error byte: ProtocolError.
     """
@@ -372,7 +372,7 @@ class InstructionDecoder(_PacketDecoder):
 class ControlItem:
     """One control-table entry: ``address``, ``size`` (bytes, little-endian), ``access``
     ("R" or "RW"), ``area`` ("EEPROM" or "RAM"), ``default`` (the emulator's power-on value;
-    [verify] where protocols.md has none) and ``unit`` (what one count means)."""
+    [verify] where docs/protocols/dynamixel.md has none) and ``unit`` (what one count means)."""
 
     name: str
     address: int
@@ -387,7 +387,7 @@ class ControlItem:
 
 RX24F_MODEL_NUMBER = 24
 
-#: RX-24F control table (protocols.md §3; dynamixel_item.cpp items_RX). Defaults marked
+#: RX-24F control table (docs/protocols/dynamixel.md; dynamixel_item.cpp items_RX). Defaults marked
 #: [verify] in docs/drivers/ubhand.md: return delay 250 (500 µs), baud value 1 (1 Mbps).
 RX24F_TABLE: dict[str, ControlItem] = {i.name: i for i in (
     ControlItem("model_number", 0, 2, "R", "EEPROM", RX24F_MODEL_NUMBER, maximum=0xFFFF),
@@ -445,15 +445,15 @@ def encode_value(it: ControlItem, value: int) -> bytes:
 
 
 def decode_value(data: bytes | bytearray) -> int:
-    """Little-endian bytes (1 or 2) → int (protocols.md §3: all 2-byte values are LE)."""
+    """Little-endian bytes (1 or 2) → int (docs/protocols/dynamixel.md: all 2-byte values are LE)."""
     return int.from_bytes(bytes(data), "little")
 
 
 # -- units -------------------------------------------------------------------------------------
 POSITION_MAX = 1023
-#: 0–1023 spans 0–300° (protocols.md §3): about 0.293°/tick
+#: 0–1023 spans 0–300° (docs/protocols/dynamixel.md): about 0.293°/tick
 RAD_PER_TICK = math.radians(300.0) / POSITION_MAX
-#: speed: about 0.111 rpm per unit (protocols.md §3)
+#: speed: about 0.111 rpm per unit (docs/protocols/dynamixel.md)
 RPM_PER_UNIT = 0.111
 #: the compliance slope acts in these steps on the RX series [verify] (e-manual figure)
 COMPLIANCE_SLOPE_STEPS = (2, 4, 8, 16, 32, 64, 128)
@@ -479,7 +479,7 @@ def rad_s_to_speed_units(rad_s: float) -> float:
 
 def decode_direction_magnitude(raw: int) -> int:
     """Present speed / load: bit 10 gives the direction (set = CW, returned negative), bits
-    0–9 the magnitude 0–1023 (protocols.md §3)."""
+    0–9 the magnitude 0–1023 (docs/protocols/dynamixel.md)."""
     if not 0 <= raw <= 0x7FF:
         raise ProtocolError(f"speed/load value 0x{raw:04X} uses bits above bit 10")
     mag = raw & 0x3FF

@@ -1,6 +1,6 @@
 """``hand/ubhand``: the UB Hand IV (seed 002 §2.3) on a chain of Dynamixel RX-24F servos.
 
-Wire: Dynamixel Protocol 1.0 over one serial port (protocols.md §3), through
+Wire: Dynamixel Protocol 1.0 over one serial port (docs/protocols/dynamixel.md), through
 :class:`~semgpbd_dynamixel.bus.DynamixelBus`. The hand model: joint references go to the
 motors through seed 002 eq. 7 (θ_m = H θ_J) and each servo is made a spring of stiffness
 K_m (eq. 6) with its compliance margin/slope and torque limit, so the hand has the joint

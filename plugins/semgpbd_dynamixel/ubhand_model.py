@@ -12,7 +12,7 @@ joint k also wraps every joint proximal to it, so the motor of joint k turns by
 motor pulley radius, 0.5 by default [verify]). Configure the measured H when you have it.
 
 The RX-24F has no torque mode: its stiffness is set by the compliance margin and slope
-(RAM 26–29) and the torque limit (34), protocols.md §3. We model the servo as the RX
+(RAM 26–29) and the torque limit (34), docs/protocols/dynamixel.md. We model the servo as the RX
 e-manual's compliance figure [verify]: no torque within the margin, then rising linearly to
 the torque limit over the slope, so near the goal
 

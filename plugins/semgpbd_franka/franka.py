@@ -1,6 +1,6 @@
 """``arm/franka``: a Franka Emika Panda / FR3 through panda-py (PyPI ``panda-python``, import
 ``panda_py``), pybind11 bindings over libfranka with C++ torque controllers running the
-1 kHz loop (protocols.md §5: the research interface's hard-real-time loop is beyond Python,
+1 kHz loop (docs/protocols/franka.md: the research interface's hard-real-time loop is beyond Python,
 so we wrap a binding).
 
 Install with ``pip install 'semgpbd[franka]'``; panda_py is imported when the arm is opened,

@@ -1,6 +1,6 @@
 """Pure codec of the OYMotion gForce / gForcePro BLE protocol (no I/O).
 
-Wire facts (protocols.md §1; public sources: oymotion/gforce_sdk_python lib_gforce/gforce.py,
+Wire facts (docs/protocols/gforcepro.md; public sources: oymotion/gforce_sdk_python lib_gforce/gforce.py,
 oymotion/gForceSDKPython sample.py for the 12-bit packing, LibEMG/libemg
 _oymotion_streamer.py, zhoukaisspu/gForceSDK for the Android UUIDs):
 
@@ -65,7 +65,7 @@ MIN_MTU = 132
 RESP_SUCCESS = 0
 RESP_PARTIAL = 0xFF
 PARTIAL = 0xFF  # first byte of a piece [0xFF, k, chunk], in both directions
-#: response codes and the device's names for them (protocols.md §1)
+#: response codes and the device's names for them (docs/protocols/gforcepro.md)
 RESPONSE_NAMES: dict[int, str] = {0: "success", 1: "not supported", 2: "bad parameter", 3: "failed",
                                   4: "timeout", 0xFF: "partial"}
 

@@ -1,6 +1,6 @@
 """``emg/gforcepro``: the OYMotion gForcePro armband's raw EMG over BLE (bleak).
 
-Protocol in :mod:`semgpbd_gforce.gforce_protocol` (protocols.md §1), link and event-loop
+Protocol in :mod:`semgpbd_gforce.gforce_protocol` (docs/protocols/gforcepro.md), link and event-loop
 thread in :mod:`semgpbd_gforce.ble`, loss detection in :mod:`semgpbd_gforce.notification_timing`.
 """
 
@@ -310,7 +310,7 @@ class GForceProEmg(EmgSource):
         self._streaming = True
 
     async def _start_stream(self, link: GForceLink) -> None:
-        """0x3F (awaited), 0x46 read-back, 0x4F EMG_RAW, ffe2 CCCD (protocols.md §1 "Start")."""
+        """0x3F (awaited), 0x46 read-back, 0x4F EMG_RAW, ffe2 CCCD (docs/protocols/gforcepro.md "Start")."""
         await link.command_async(gp.encode_emg_config(self._cfg), gp.CMD_SET_EMG_CONFIG)
         try:
             back = await link.command_async(bytes([gp.CMD_GET_EMG_CONFIG]), gp.CMD_GET_EMG_CONFIG)

@@ -1,5 +1,5 @@
 """Sample-loss detection from notification arrival times (the gForce packets carry no
-sequence number; protocols.md §1 "Unknowns").
+sequence number; docs/protocols/gforcepro.md "Unknowns").
 
 A stream of ``fs`` Hz delivered in packets of ``n`` samples puts the end of the first ``N``
 samples at ``t_ref + N / fs`` for some reference ``t_ref``. :class:`ArrivalTiming` keeps that

@@ -1,5 +1,5 @@
 """``vibrotactile/gforce``: the gForcePro armband's vibration motor (command 0x24, 1 byte on/off;
-protocols.md §1), on the same BLE link as ``emg/gforcepro``.
+docs/protocols/gforcepro.md), on the same BLE link as ``emg/gforcepro``.
 
 The motor has one strength and no timing of its own, so this backend times patterns on the
 host: ``play(pattern)`` becomes on/off writes at the pulses' edges (overlapping pulses merge;

@@ -1,7 +1,7 @@
 """Weiss Robotics WSG 50 gripper over TCP (gripper/wsg50).
 
 - ``gripper/wsg50`` — :class:`semgpbd_weiss.wsg50.Wsg50Gripper`, protocol in
-  :mod:`semgpbd_weiss.wsg50_protocol` (protocols.md §2); emulator :mod:`hil_fixtures.wsg50`.
+  :mod:`semgpbd_weiss.wsg50_protocol` (docs/protocols/wsg50.md); emulator :mod:`hil_fixtures.wsg50`.
 
 Registered through the ``semgpbd`` entry-point group like any third-party plugin; the
 classes are imported only when a backend is opened.

@@ -1,7 +1,7 @@
 """``gripper/wsg50``: the Weiss Robotics / Schunk WSG 50 parallel gripper over TCP (port 1000).
 
 The wire protocol (frames, CRC, status codes, commands, automatic updates) is in
-:mod:`semgpbd_weiss.wsg50_protocol` (protocols.md §2; nalt/wsg50-ros-pkg, roboticslibrary/rl);
+:mod:`semgpbd_weiss.wsg50_protocol` (docs/protocols/wsg50.md; nalt/wsg50-ros-pkg, roboticslibrary/rl);
 this module speaks it over a :class:`~semgpbd.drivers.transports.TcpTransport`. SI units at
 the API (m, m/s, m/s², N), mm on the wire.
 

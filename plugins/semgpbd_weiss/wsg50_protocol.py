@@ -1,6 +1,6 @@
 """Wire protocol of the Weiss Robotics / Schunk WSG 50 gripper: pure encode/decode, no I/O.
 
-Facts from protocols.md §2 (sources: nalt/wsg50-ros-pkg ``wsg_50_driver/src/{msg.c,
+Facts from docs/protocols/wsg50.md (sources: nalt/wsg50-ros-pkg ``wsg_50_driver/src/{msg.c,
 functions.cpp,cmd.c,common.cpp}``, ``wsg_50/src/checksum.cpp``, ``common.h``;
 roboticslibrary/rl ``src/rl/hal/WeissWsg50.cpp``). Every decoding failure raises
 :class:`semgpbd.errors.ProtocolError`; bad arguments raise ``ValueError``.
@@ -83,7 +83,7 @@ _T = _crc_table()
 
 
 def crc16(data: bytes | bytearray | memoryview, crc: int = 0xFFFF) -> int:
-    """The WSG CRC (protocols.md §2; nalt ``checksum.cpp``): table of poly 0x1021, per byte
+    """The WSG CRC (docs/protocols/wsg50.md; nalt ``checksum.cpp``): table of poly 0x1021, per byte
     ``crc = T[(crc ^ b) & 0xFF] ^ (crc >> 8)``, start 0xFFFF. ``crc16(b"\\xaa\\xaa\\xaa") == 0x50F5``."""
     t = _T
     for b in bytes(data):
@@ -92,7 +92,7 @@ def crc16(data: bytes | bytearray | memoryview, crc: int = 0xFFFF) -> int:
 
 
 # -- status codes ---------------------------------------------------------------------------
-#: the WSG status codes 0..30 (protocols.md §2; nalt ``common.h``), in code order
+#: the WSG status codes 0..30 (docs/protocols/wsg50.md; nalt ``common.h``), in code order
 STATUS_NAMES: tuple[str, ...] = tuple("E_" + n for n in (
     "SUCCESS", "NOT_AVAILABLE", "NO_SENSOR", "NOT_INITIALIZED", "ALREADY_RUNNING",
     "FEATURE_NOT_SUPPORTED", "INCONSISTENT_DATA", "TIMEOUT", "READ_ERROR", "WRITE_ERROR",
@@ -112,7 +112,7 @@ def status_name(code: int) -> str:
 
 # -- commands -------------------------------------------------------------------------------
 class CMD(enum.IntEnum):
-    """Command ids (protocols.md §2)."""
+    """Command ids (docs/protocols/wsg50.md)."""
 
     DISCONNECT = 0x07
     HOMING = 0x20
@@ -150,7 +150,7 @@ GRASP_STATES: tuple[str, ...] = ("idle", "grasping", "no_part", "part_lost", "ho
 
 
 class SystemState(enum.IntFlag):
-    """System-state bits (0x40 reply, protocols.md §2)."""
+    """System-state bits (0x40 reply, docs/protocols/wsg50.md)."""
 
     REFERENCED = 1 << 0
     MOVING = 1 << 1

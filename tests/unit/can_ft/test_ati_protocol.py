@@ -1,4 +1,4 @@
-"""ATI Net CAN OEM codec: byte-exact vectors (protocols.md §6), wrench math against a known
+"""ATI Net CAN OEM codec: byte-exact vectors (docs/protocols/can-ft.md), wrench math against a known
 calibration matrix, status names, strain-gauge pairing and its resynchronisation."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""OptoForce OMD codec: the config vector (byte-exact, protocols.md §6), packet layout and
+"""OptoForce OMD codec: the config vector (byte-exact, docs/protocols/can-ft.md), packet layout and
 checksum, status names, the two-frame assembler and its resynchronisation, counter gaps."""
 
 from __future__ import annotations

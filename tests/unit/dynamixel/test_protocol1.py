@@ -1,4 +1,4 @@
-"""The Protocol 1.0 codec (protocols.md §3): test vectors, dynamixel_sdk 4.1 byte for byte,
+"""The Protocol 1.0 codec (docs/protocols/dynamixel.md): test vectors, dynamixel_sdk 4.1 byte for byte,
 the RX-24F table and units, and the resynchronising status decoder under fuzzing."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from semgpbd_dynamixel import protocol1 as p1
 dxl = pytest.importorskip("dynamixel_sdk")  # installed for the tests (see BRIEF): never skipped here
 
 
-# -- protocols.md §3 test vectors ------------------------------------------------------------------
+# -- docs/protocols/dynamixel.md test vectors ------------------------------------------------------------------
 @pytest.mark.parametrize("packet, hexed", [
     (lambda: p1.encode_ping(1), "ff ff 01 02 01 fb"),
     (lambda: p1.encode_read(1, 0x24, 2), "ff ff 01 04 02 24 02 d2"),

@@ -1,4 +1,4 @@
-"""gForce codec: protocols.md §1 vectors byte-exact, fragmentation both ways, EMG decode of
+"""gForce codec: docs/protocols/gforcepro.md vectors byte-exact, fragmentation both ways, EMG decode of
 both resolutions in the documented sample order, volts scaling, and fuzzing of the decoders."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from semgpbd.errors import DeviceFaultError, ProtocolError
 from semgpbd_gforce import gforce_protocol as gp
 
 
-# -- commands (protocols.md §1 examples) ----------------------------------------------------------
+# -- commands (docs/protocols/gforcepro.md examples) ----------------------------------------------------------
 def test_emg_config_vector_of_protocols_md():
     assert gp.encode_emg_config(gp.EmgConfig()) == bytes.fromhex("3f e8 03 ff 00 80 08")
     assert gp.encode_emg_config(gp.EmgConfig(500, 0xFF, 128, 12)) == bytes.fromhex("3f f4 01 ff 00 80 0c")
@@ -106,7 +106,7 @@ def test_device_info_strings_are_ascii():
         gp.decode_battery(b"\x65")
 
 
-# -- EMG decode (byte-exact, the order of protocols.md §1) --------------------------------------------
+# -- EMG decode (byte-exact, the order of docs/protocols/gforcepro.md) --------------------------------------------
 def test_8bit_packet_is_16_samples_of_8_channels_one_sample_at_a_time():
     payload = bytes(range(128))
     codes = gp.decode_emg(payload, 8)

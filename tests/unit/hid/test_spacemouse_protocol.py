@@ -1,4 +1,4 @@
-"""SpaceMouse HID reports (protocols.md §7): layouts byte-exact, axis mapping, dead-band, fuzz."""
+"""SpaceMouse HID reports (docs/protocols/spacemouse.md): layouts byte-exact, axis mapping, dead-band, fuzz."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""WSG 50 codec: byte-exact vectors of protocols.md §2, CRC properties, payloads, resync, fuzzing."""
+"""WSG 50 codec: byte-exact vectors of docs/protocols/wsg50.md, CRC properties, payloads, resync, fuzzing."""
 
 from __future__ import annotations
 
