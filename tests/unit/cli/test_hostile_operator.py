@@ -15,37 +15,16 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import semgpbd
 from semgpbd.cli import main
-from semgpbd.emg.calibration import Calibration
-from semgpbd.pbd.program import Recorder
 from semgpbd.storage.calibration_file import save_calibration
 from semgpbd.storage.program_file import save_program
 
 
 # -- the inputs the rows refer to ({name} placeholders, made in a fresh directory per row) ---
-def _calibration(channels: int, rate: float = 1000.0) -> Calibration:
-    M = np.abs(np.random.default_rng(0).normal(size=(channels, 2))) + 0.1
-    M /= np.linalg.norm(M, axis=0)
-    return Calibration(sample_rate=rate, channels=channels, synergies=M, k_ext=2e-4, k_flex=3e-4,
-                       closure_a=-900.0, closure_b=1e-5, deadzone=0.1,
-                       filter=dict(sample_rate=rate, mains_hz=50.0, notch_q=30.0, highpass_hz=20.0,
-                                   highpass_order=4, rms_window_s=0.2),
-                       quality={"vaf": 0.95, "separation": 0.4})
-
-
-def _program():
-    rec = Recorder(250.0)
-    for i in range(50):
-        rec.add(i / 250, (0.5, 0.0, 0.4), (1.0, 0.0, 0.0, 0.0), mode="kinesthetic", compliance=0.0,
-                gripper_closed=False, cc=0.1)
-    return rec.to_program({"robot": "test"})
-
-
-def _make_inputs(d: Path) -> dict[str, str]:
+def _make_inputs(d: Path, calibration, program) -> dict[str, str]:
     (d / "adir").mkdir()
     (d / "empty.json").write_bytes(b"")
     (d / "empty.toml").write_bytes(b"")
@@ -57,9 +36,9 @@ def _make_inputs(d: Path) -> dict[str, str]:
     (d / "profile.toml").write_text("[profiles.careful.replay]\nmax_force_n = -1.0\n", encoding="utf-8")
     (d / "notoml.toml").write_text("[replay\nspeed = 1\n", encoding="utf-8")
     (d / "text.json").write_text("not json at all", encoding="utf-8")
-    save_calibration(_calibration(6), d / "cal6.json")   # the sim armband has 8 channels
-    save_calibration(_calibration(8), d / "cal8.json")   # fits it at 1000 Hz
-    save_program(_program(), d / "p.json")
+    save_calibration(calibration(6), d / "cal6.json")   # the sim armband has 8 channels
+    save_calibration(calibration(8), d / "cal8.json")   # fits it at 1000 Hz
+    save_program(program(), d / "p.json")
     return {"tmp": str(d), "adir": str(d / "adir"), "empty": str(d / "empty.json"),
             "empty_toml": str(d / "empty.toml"), "binary": str(d / "binary.toml"),
             "latin1": str(d / "latin1.toml"), "nan_toml": str(d / "nan.toml"),
@@ -229,11 +208,12 @@ def opened(monkeypatch):
 
 @pytest.mark.parametrize("name,row", ROWS, ids=[n for n, _ in ROWS])
 def test_a_bad_input_is_one_line_exit_2_nothing_written_nothing_moved(name, row, tmp_path, monkeypatch,
-                                                                       capsys, opened):
+                                                                       capsys, opened, make_calibration,
+                                                                       make_program):
     monkeypatch.delenv("SEMGPBD_CONFIG", raising=False)
     monkeypatch.delenv("SEMGPBD_PROFILE", raising=False)
     monkeypatch.chdir(tmp_path)
-    inputs = _make_inputs(tmp_path)
+    inputs = _make_inputs(tmp_path, make_calibration, make_program)
     argv = [a.format(**inputs) for a in ("-q", *row.argv)] if row.argv else []
     before = _tree(tmp_path)
     code = main(argv)
