@@ -145,7 +145,8 @@ def cmd_calibrate(args) -> int:
     from semgpbd.emg.calibration import CalibrationSettings
     from semgpbd.emg.notch_highpass_rms import FilterSpec
     from semgpbd.emg.protocol import CalibrationProtocol
-    from semgpbd.runtime.calibrate import calibrate_source
+    from semgpbd.errors import CalibrationError
+    from semgpbd.runtime.calibrate import assessment_lines, calibrate_source, refusal_doc
     from semgpbd.storage.calibration_file import save_calibration
 
     cfg = _config(args)
@@ -174,15 +175,24 @@ def cmd_calibrate(args) -> int:
             def on_phase(phase, i, n):
                 print(f"  >>> {phase.prompt().upper()}  ({phase.duration:.1f} s)  [{i + 1}/{n}]",
                       file=sys.stderr, flush=True)
-        cal, rec = calibrate_source(emg, protocol=protocol, spec=spec, settings=settings,
-                                    on_phase=on_phase)
+        try:
+            cal, rec = calibrate_source(emg, protocol=protocol, spec=spec, settings=settings,
+                                        on_phase=on_phase)
+        except CalibrationError as exc:  # refused: the gates' figures and what to do
+            refused = refusal_doc(exc)
+            if args.json:
+                print(json.dumps(refused, indent=2))
+            elif refused["gates"]:
+                print("\n".join(assessment_lines(refused)), file=sys.stderr)
+            print(f"semgpbd: error: {exc}", file=sys.stderr)
+            return 2
         info = emg.info
     save_calibration(cal, out, created=_now_iso(),
                      source={"backend": f"{kind}/{backend}", "model": info.model, "serial": info.serial})
     doc = {"path": str(out.resolve()), "vaf": cal.vaf, "quality": cal.quality,
            "k_ext": cal.k_ext, "k_flex": cal.k_flex, "closure_a": cal.closure_a,
            "closure_b": cal.closure_b, "sample_rate": cal.sample_rate, "channels": cal.channels,
-           "recording_s": rec.raw.shape[0] / rec.sample_rate}
+           "recording_s": rec.raw.shape[0] / rec.sample_rate, **(cal.assessment or {})}
 
     def human():
         q = cal.quality
@@ -190,6 +200,8 @@ def cmd_calibrate(args) -> int:
         print(f"  VAF {q['vaf']:.3f}   ext/flex separation {q['separation']:.3f}   "
               f"stiffened/relaxed power {q['stiff_ratio']:.1f}x")
         print(f"  CC over the protocol: relaxed {q['relaxed_cc_mean']:.2f}, stiffened {q['stiff_cc_mean']:.2f}")
+        if cal.assessment:
+            print("\n".join(assessment_lines(cal.assessment)))
 
     _emit(args, doc, human)
     return 0

@@ -77,3 +77,31 @@ def calibrate_source(emg: EmgSource, *, protocol: CalibrationProtocol, spec: Fil
     cal = fit_calibration(rec.raw, rec.sample_rate, rec.phases, spec=spec,
                           full_scale_v=emg.full_scale_v, settings=settings)
     return cal, rec
+
+
+def assessment_lines(assessment: dict) -> list[str]:
+    """Human-readable lines of a :meth:`CalibrationAssessment.to_dict` (grade, each gate's
+    figure against its threshold, then what to do)."""
+    out = [f"calibration quality: {str(assessment['grade']).upper()}"]
+    for name, g in assessment["gates"].items():
+        fig = "n/a" if g["figure"] is None else f"{g['figure']:.3g}"
+        if not g["pass"]:
+            mark = "FAIL" if g["refuses"] else "WARN"
+        else:
+            mark = "weak" if g["weak"] else "ok"
+        out.append(f"  {name:<15} {fig:>9}  ({g['op']} {g['threshold']:g}"
+                   f"{' ' + g['unit'] if g['unit'] in ('µV', 's') else ''})  {mark}")
+    for advice in assessment["advice"]:
+        out.append(f"  -> {advice}")
+    return out
+
+
+def refusal_doc(exc: CalibrationError) -> dict:
+    """The ``--json`` document of a refused calibration: grade, gates, advice and the error."""
+    from semgpbd.emg.calibration import CalibrationRefused
+
+    doc: dict = {"grade": "refused", "gates": {}, "advice": [str(exc)]}
+    if isinstance(exc, CalibrationRefused):
+        doc.update(exc.assessment.to_dict())
+    doc["error"] = {"type": type(exc).__name__, "message": str(exc)}
+    return doc
