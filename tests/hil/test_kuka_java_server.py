@@ -214,3 +214,18 @@ def test_move_joints_runs_a_ptp_and_returns_to_the_mode(kuka_java_server, arm, h
     names = [e.cmd for e in kuka_java_server.log]
     i = names.index("jRelVel")
     assert names[i - 1:i + 5] == ["sgCiStop", "jRelVel", "jp", "doPTPinJS", "doPTPinJS", "sgCiStart"]
+
+
+def test_a_timed_out_ptp_is_ended_by_the_way_back_to_the_mode(kuka_java_server, arm, hil_guard):
+    """move_joints gives up waiting for the arrival: going back to replay (sgCiStart) ends the
+    PTP still under way on the server, as the emulator does, instead of being refused."""
+    hil_guard.call(arm.open, limit_s=5.0)
+    q0 = hil_guard.call(arm.state, limit_s=5.0).q
+    with pytest.raises(Exception) as exc:
+        hil_guard.call(arm.move_joints, q0 + np.array([1.0, 0, 0, 0, 0, 0, 0]), 0.05, 0.3, limit_s=10.0)
+    assert type(exc.value).__name__ == "DeviceTimeoutError"
+    st = hil_guard.call(arm.state, limit_s=5.0)
+    assert st.mode is ArmMode.REPLAY and kuka_java_server.sim_state()["mode"] == "ci"
+    hil_guard.call(arm.command, st.tcp, np.array([1000.0] * 3 + [100.0] * 3), np.array([60.0] * 3 + [5.0] * 3),
+                   limit_s=5.0)
+    assert abs(hil_guard.call(arm.state, limit_s=5.0).q[0] - q0[0]) < 0.9      # the PTP did not go on

@@ -27,9 +27,9 @@ import java.util.concurrent.atomic.AtomicBoolean;
  * {@code blueOn/Off}, {@code pin*on/off}, {@code getPin*} and every {@code sg} command. The
  * {@code sg} commands that start or stop a motion ({@code sgTcp}, {@code sgCiStart},
  * {@code sgCiStop}, {@code sgGcOn}, {@code sgGcOff}) and {@code stopDirectServoJoints} hand
- * the motion change to the main loop and wait for it at most {@link #MAIN_WAIT_MS} ms: when
- * the main loop is blocked (a PTP or a hand-guiding session runs) the answer is {@code nak};
- * a client never hangs on them;</li>
+ * the motion change to the main loop and wait for it at most {@link #MAIN_WAIT_MS} ms
+ * ({@code nak} when it does not come); {@code sgCiStart} and {@code sgGcOn} first end a PTP or
+ * hand-guiding session under way, which then sends no last ack (as the Python emulator);</li>
  * <li>the <b>main loop</b> ({@link #runMainLoop}) owns every motion and handles {@code TFtrans_},
  * {@code startDirectServoJoints}, {@code stDcEEf_}, {@code handGuiding}, {@code doPTPinJS},
  * {@code jRelVel_}, {@code Torques_*}, {@code Eef_*}. While it is busy (a servo mode, gravity
@@ -90,6 +90,8 @@ public final class ProtocolServer {
     private volatile double[] ptpTarget;
     private volatile double[] eefTarget;
     private volatile int refused;
+    /** A PTP or hand guiding was ended by sgCiStart/sgGcOn: it sends no last ack. */
+    private volatile boolean superseded;
 
     /**
      * @param robot the robot
@@ -499,6 +501,7 @@ public final class ProtocolServer {
             if (!(v[12] >= 0.0 && v[12] <= NULL_STIFFNESS_MAX)) {
                 throw new Wire.BadLine("null-space stiffness outside [0, 100] N·m/rad");
             }
+            endBlockingMotion();
             reply(n, v, onMain(new Callable<String>() {
                 public String call() throws RobotException {
                     endMotion();
@@ -518,6 +521,7 @@ public final class ProtocolServer {
                 }
             }));
         } else if (n.equals("sgGcOn")) {
+            endBlockingMotion();
             reply(n, null, onMain(new Callable<String>() {
                 public String call() throws RobotException {
                     endMotion();
@@ -528,6 +532,14 @@ public final class ProtocolServer {
             }));
         } else {
             event(n, null, "unknown");          // an sg name we do not know: no reply
+        }
+    }
+
+    /** Starting the impedance servo or gravity compensation ends a PTP or hand guiding under way. */
+    private void endBlockingMotion() {
+        if (mode == Mode.PTP || mode == Mode.HAND_GUIDING) {
+            superseded = true;                  // its last ack is not sent (the Python emulator's rule)
+            robot.cancelMotion();
         }
     }
 
@@ -621,19 +633,21 @@ public final class ProtocolServer {
             mode = Mode.CART_SERVO;
             return DONE;
         } else if (n.equals("handGuiding")) {
+            superseded = false;
             mode = Mode.HAND_GUIDING;
             try {
                 robot.handGuiding();
             } finally {
                 mode = Mode.IDLE;
             }
-            return DONE;                              // when the session ends
+            return superseded ? null : DONE;          // when the session ends
         } else if (n.equals("doPTPinJS")) {
             double[] q = ptpTarget;
             if (q == null) {
                 return NAK;                           // no jp_ target yet
             }
             values[0] = q;
+            superseded = false;
             reply(n, q, DONE);                        // accepted
             mode = Mode.PTP;
             boolean arrived;
@@ -642,7 +656,7 @@ public final class ProtocolServer {
             } finally {
                 mode = Mode.IDLE;
             }
-            return arrived ? DONE : "interrupted\n";
+            return superseded ? null : arrived ? DONE : "interrupted\n";
         } else if (n.equals("jRelVel")) {
             double[] v = Wire.arguments(line, 1);
             values[0] = v;
