@@ -244,6 +244,23 @@ class LinkOptions:
 Listener = Callable[[str, float], None]
 
 
+def _scan_failure(exc: BaseException) -> str:
+    """Why a BLE scan could not start, in words an operator can act on. On Linux bleak talks
+    to BlueZ over the D-Bus system bus: no bus socket is a FileNotFoundError, no BlueZ a
+    D-Bus ServiceUnknown error, no adapter a BleakError "No Bluetooth adapters found"."""
+    text = f"{type(exc).__name__}: {exc}"
+    if isinstance(exc, FileNotFoundError):
+        return ("no D-Bus system bus, so no BlueZ to scan with (install BlueZ and start "
+                "bluetoothd; in a container, share /run/dbus and the adapter)" + f" [{text}]")
+    if "No Bluetooth adapters" in str(exc) or "adapter" in str(exc).lower() and "not found" in str(exc).lower():
+        return ("no Bluetooth adapter found by BlueZ (plug one in, check 'bluetoothctl list', "
+                "'rfkill unblock bluetooth')" + f" [{text}]")
+    if "org.bluez" in str(exc) or "ServiceUnknown" in str(exc):
+        return "BlueZ (bluetoothd) is not running on the system bus (start it: systemctl start bluetooth)" \
+            + f" [{text}]"
+    return text
+
+
 class GForceLink:
     """One connection to one armband, shared by the backends opened on its address.
 
@@ -337,7 +354,7 @@ class GForceLink:
         except (DeviceError, asyncio.CancelledError):
             raise
         except Exception as exc:
-            raise NotConnectedError(f"gForce at {self.address}: scanning failed: {type(exc).__name__}: {exc}") from exc
+            raise NotConnectedError(f"gForce at {self.address}: scanning failed: {_scan_failure(exc)}") from exc
         if dev is None:
             raise NotConnectedError(f"gForce at {self.address}: device not found within {timeout:g} s of "
                                     "scanning; is it switched on (blue LED) and in range?")
