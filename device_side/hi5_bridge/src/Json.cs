@@ -172,8 +172,16 @@ namespace Semgpbd.Hi5Bridge
             string text = s.Substring(start, i - start);
             if (isFloat)
             {
-                double d = double.Parse(text, NumberStyles.Float, CultureInfo.InvariantCulture);
-                return d; // an overflowing exponent is +-Infinity, which no range check accepts
+                double d;
+                try
+                {
+                    d = double.Parse(text, NumberStyles.Float, CultureInfo.InvariantCulture);
+                }
+                catch (OverflowException) // .NET Framework / Mono throw where Python gives inf
+                {
+                    d = text[0] == '-' ? double.NegativeInfinity : double.PositiveInfinity;
+                }
+                return d; // +-Infinity passes no range check
             }
             long v;
             if (long.TryParse(text, NumberStyles.AllowLeadingSign, CultureInfo.InvariantCulture, out v)) return v;

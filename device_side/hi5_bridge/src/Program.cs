@@ -213,7 +213,16 @@ namespace Semgpbd.Hi5Bridge
                         continue;
                     }
                     if (line == null) break;
-                    lock (gate) reply = bridge.Handle(line);
+                    try
+                    {
+                        lock (gate) reply = bridge.Handle(line);
+                    }
+                    catch (Exception e) // a bug must not take the bridge (and the glove) down
+                    {
+                        reply = Protocol.Error(null, "bad_request", "hi5-bridge internal error: " + e.GetType().Name
+                                               + ": " + e.Message);
+                        Console.Error.WriteLine("hi5-bridge: " + e);
+                    }
                     if (!Send(client, reply)) Drop(ref client, bridge);
                 }
             }
