@@ -51,7 +51,8 @@ from hil_fixtures.emulator_base import TcpEmulator
 from hil_fixtures.faults import FaultPlan
 from hil_fixtures.signals import stop_event_on_signals
 
-__all__ = ["Hi5Event", "Hi5BridgeEmulator", "Hi5BridgeProgram", "FAULTS", "BRIDGE_DIR", "bridge_command", "main"]
+__all__ = ["Hi5Event", "Hi5BridgeEmulator", "Hi5BridgeProgram", "FAULTS", "BRIDGE_DIR", "bridge_command",
+           "missing_tools", "main"]
 
 FAULTS = ("drop", "garbage", "error", "delay", "no_reply")
 
@@ -195,6 +196,14 @@ class Hi5BridgeEmulator(TcpEmulator[Hi5Event]):
 
 #: the bridge program's sources (``make -C`` this directory builds it)
 BRIDGE_DIR = Path(__file__).resolve().parent.parent / "device_side" / "hi5_bridge"
+
+
+def missing_tools() -> str | None:
+    """What the bridge program needs and this machine lacks (None: nothing): ``mcs`` (Debian
+    mono-mcs) to build it, ``mono`` (mono-runtime) to run it, ``make``."""
+    import shutil
+    missing = [t for t in ("make", "mcs", "mono") if shutil.which(t) is None]
+    return ", ".join(missing) or None
 
 
 def bridge_command(*, build: bool = True) -> list[str]:

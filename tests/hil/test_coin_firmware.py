@@ -5,8 +5,8 @@ running in simavr.
 
 The simavr tests need avr-gcc, avr-libc and simavr (Debian: gcc-avr avr-libc simavr
 libsimavr-dev; ``.ci/run`` installs them). Without them they are skipped with the reason,
-unless ``SEMGPBD_REQUIRE_AVR=1`` (set by ``.ci/run`` once the install succeeded), which
-turns the missing toolchain into a failure.
+unless ``SEMGPBD_REQUIRE_DEVICE_TOOLS=1`` (set by ``.ci/run`` once every tool is there),
+which turns the missing toolchain into a failure.
 """
 
 from __future__ import annotations
@@ -232,8 +232,8 @@ def _avr_tools() -> str | None:
 def firmware_simavr() -> list[str]:
     missing = _avr_tools()
     if missing:
-        if os.environ.get("SEMGPBD_REQUIRE_AVR") == "1":
-            pytest.fail(f"SEMGPBD_REQUIRE_AVR=1 but {missing} is missing")
+        if os.environ.get("SEMGPBD_REQUIRE_DEVICE_TOOLS") == "1":
+            pytest.fail(f"SEMGPBD_REQUIRE_DEVICE_TOOLS=1 but {missing} is missing")
         pytest.skip(f"AVR toolchain/simavr not installed: {missing} (Debian: gcc-avr avr-libc simavr libsimavr-dev)")
     return firmware_command("simavr")
 

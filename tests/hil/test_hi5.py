@@ -13,13 +13,14 @@ Device calls go through ``hil_guard.call`` (hangs and unhandled exceptions are c
 
 from __future__ import annotations
 
+import os
 import socket
 import threading
 import time
 
 import pytest
 
-from hil_fixtures.hi5_bridge import Hi5BridgeEmulator, Hi5BridgeProgram, bridge_command
+from hil_fixtures.hi5_bridge import Hi5BridgeEmulator, Hi5BridgeProgram, bridge_command, missing_tools
 from hil_fixtures.pytest_plugin import _emulators
 from hil_fixtures.waiting import wait_for
 from semgpbd.clock import SimClock
@@ -40,10 +41,21 @@ SPACED = Pattern("spaced", (Pulse(0.0, 0.25), Pulse(1.2, 0.5)))  # playable puls
 DEVICES = ("python emulator", "device program")
 
 
+def _bridge_or_skip() -> list[str]:
+    """The bridge program; without Mono the tests that need it are skipped, with the reason,
+    unless SEMGPBD_REQUIRE_DEVICE_TOOLS=1 (.ci/run, once every tool is there) makes it a failure."""
+    missing = missing_tools()
+    if missing:
+        if os.environ.get("SEMGPBD_REQUIRE_DEVICE_TOOLS") == "1":
+            pytest.fail(f"SEMGPBD_REQUIRE_DEVICE_TOOLS=1 but {missing} is missing")
+        pytest.skip(f"the Hi5 bridge program needs {missing} (Debian: mono-mcs mono-runtime)")
+    return bridge_command()
+
+
 @pytest.fixture(scope="session")
 def hi5_program() -> list[str]:
     """The bridge program (built here with make when missing or out of date)."""
-    return bridge_command()
+    return _bridge_or_skip()
 
 
 @pytest.fixture(params=DEVICES)

@@ -8,6 +8,7 @@ with ``--external-clock`` to check timing exactly.
 
 from __future__ import annotations
 
+import os
 import socket
 import subprocess
 import time
@@ -19,16 +20,27 @@ from semgpbd.errors import DeviceFaultError
 from semgpbd_vibro import hi5_protocol as hp
 from semgpbd_vibro.hi5 import Hi5Vibrotactile
 
-from hil_fixtures.hi5_bridge import Hi5BridgeEmulator, Hi5BridgeProgram, bridge_command
+from hil_fixtures.hi5_bridge import Hi5BridgeEmulator, Hi5BridgeProgram, bridge_command, missing_tools
 from hil_fixtures.pytest_plugin import _emulators
 from hil_fixtures.waiting import wait_for
 
 ID = {"model": "Noitom Hi5 (emulated)", "firmware": "emu-1.0", "serial": "HI5-EMU-0001"}
 
 
+def _bridge_or_skip() -> list[str]:
+    """The bridge program; without Mono the tests that need it are skipped, with the reason,
+    unless SEMGPBD_REQUIRE_DEVICE_TOOLS=1 (.ci/run, once every tool is there) makes it a failure."""
+    missing = missing_tools()
+    if missing:
+        if os.environ.get("SEMGPBD_REQUIRE_DEVICE_TOOLS") == "1":
+            pytest.fail(f"SEMGPBD_REQUIRE_DEVICE_TOOLS=1 but {missing} is missing")
+        pytest.skip(f"the Hi5 bridge program needs {missing} (Debian: mono-mcs mono-runtime)")
+    return bridge_command()
+
+
 @pytest.fixture(scope="module")
 def hi5_program() -> list[str]:
-    return bridge_command()
+    return _bridge_or_skip()
 
 
 @pytest.fixture
@@ -222,7 +234,7 @@ def test_sdk_failures_and_unpaired_hands_reach_the_backend_by_name(make_program)
         Hi5Vibrotactile(url=bridge.url, hand="right", timeout=1.0, clock=clock).open()
 
 
-def test_the_vendor_binding_compiles_against_the_sdk_stub():
+def test_the_vendor_binding_compiles_against_the_sdk_stub(hi5_program):
     from hil_fixtures.hi5_bridge import BRIDGE_DIR
     done = subprocess.run(["make", "-s", "-C", str(BRIDGE_DIR), "vendor-check"], capture_output=True, text=True,
                           timeout=120)
