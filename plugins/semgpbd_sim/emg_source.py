@@ -13,7 +13,7 @@ to that time, so a simulated session runs as fast as the CPU allows.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -27,7 +27,7 @@ from semgpbd_sim.emg_conditions import OPTION_SPECS, SEVERITIES, EmgConditions, 
 from semgpbd_sim.emg_model import N_CHANNELS, ForearmEmgModel
 from semgpbd_sim.subject import SCRIPT_NAMES, SubjectScript, calibration_script, make_script
 
-__all__ = ["SimEmgSource", "FULL_SCALE_V"]
+__all__ = ["SimEmgSource", "ArmAcceleration", "FULL_SCALE_V"]
 
 #: ADC range of the simulated armband (V): clear of sEMG (at most 5-10 mV peak-to-peak)
 FULL_SCALE_V = 5e-3
@@ -79,7 +79,7 @@ class SimEmgSource(EmgSource):
             raise ValueError(f"gain must be a finite number in (0, 1000], got {gain!r}")
         if self._model_options["mains_hz"] not in (50.0, 60.0):
             raise ValueError(f"mains_hz must be 50 or 60, got {mains_hz!r}")
-        if not isinstance(conditions, str):
+        if not isinstance(conditions, str) or conditions not in SEVERITIES:
             raise ValueError(f"conditions must be one of {', '.join(SEVERITIES)}, got {conditions!r}")
         args = dict(locals())
         given = {k: v for k, v in args.items() if k in OPTION_SPECS and v is not None}
@@ -95,6 +95,11 @@ class SimEmgSource(EmgSource):
         self._seed = int(seed)
         self._model: ForearmEmgModel | None = None
         self._override: tuple[float, float] | None = None
+        self._artefact_drive: Callable[[np.ndarray], Any] | None = None
+        self._loss_rng = np.random.default_rng(np.random.SeedSequence([self._seed, 0x5E36, 14]))
+        self._link_bad = False
+        self._pending_lost: int | None = None
+        self._packets_lost = 0
         self._seq = 0            # samples delivered since start()
         self._script_origin = 0  # sample index at which the current script began
         self._t_start = 0.0
@@ -166,11 +171,13 @@ class SimEmgSource(EmgSource):
                           firmware=f"semgpbd {__version__}", serial=f"sim-{self._seed}",
                           extra={"sample_rate": self._fs, "channels": N_CHANNELS, "script": self._script.name,
                                  "electrode_shift_deg": o["electrode_shift_deg"], "gain": o["gain"],
-                                 "mains_hz": o["mains_hz"], "realtime": self._realtime})
+                                 "mains_hz": o["mains_hz"], "realtime": self._realtime,
+                                 "conditions": self._conditions.to_dict()})
 
     def _health_extra(self) -> dict[str, Any]:
         return {"script": self._script.name, "driven": self._override is not None,
-                "script_time_s": (self._seq - self._script_origin) / self._fs}
+                "script_time_s": (self._seq - self._script_origin) / self._fs,
+                "packets_lost": self._packets_lost, "conditions": list(self._conditions.active())}
 
     def true_synergies(self) -> np.ndarray:
         """The subject's channel patterns [8, 2] (ext, flex; unit norm), see ForearmEmgModel."""
@@ -181,6 +188,22 @@ class SimEmgSource(EmgSource):
     def set_drive(self, closure: float, cc: float) -> None:
         """Drive the subject live from the next sample: hand closure and co-contraction in [0, 1]."""
         self._override = (check_finite("closure", closure, 0.0, 1.0), check_finite("cc", cc, 0.0, 1.0))
+
+    def set_artefact_drive(self, drive: Callable[[np.ndarray], Any] | None) -> None:
+        """Feed the motion artefact (condition ``motion_uv_per_m_s2``) from the forearm's
+        acceleration: ``drive(t)`` gets the timestamps (s) of the samples about to be made and
+        returns the acceleration in m/s² (a number, a 3-vector, or [n] / [n, 3] per sample).
+        During hand-guiding the forearm moves with the robot's TCP, so
+        :class:`ArmAcceleration` (the sim arm's TCP acceleration) is the natural drive.
+        None: the forearm is still (cable transients still happen on their own)."""
+        if drive is not None and not callable(drive):
+            raise ValueError(f"artefact drive must be callable(t) -> acceleration or None, got {drive!r}")
+        self._artefact_drive = drive
+
+    @property
+    def artefact_drive(self) -> Callable[[np.ndarray], Any] | None:
+        """The motion-artefact drive set by :meth:`set_artefact_drive` (None: still forearm)."""
+        return self._artefact_drive
 
     def clear_drive(self) -> None:
         """Hand the subject back to its script (which kept running in sample time)."""
@@ -199,6 +222,10 @@ class SimEmgSource(EmgSource):
     def _open(self) -> None:
         # a fresh subject per open: a session is reproducible from the seed alone
         self._model = ForearmEmgModel(**self._model_options)
+        self._loss_rng = np.random.default_rng(np.random.SeedSequence([self._seed, 0x5E36, 14]))
+        self._link_bad = False
+        self._pending_lost = None
+        self._packets_lost = 0
 
     def _start(self) -> None:
         self._seq = 0
@@ -211,12 +238,18 @@ class SimEmgSource(EmgSource):
     def _read(self, timeout: float) -> EmgChunk:
         n = self._chunk
         seq = self._seq
-        k = seq + np.arange(n)
+        # packets lost on the link (condition packet_loss_pct): the subject and the signal go
+        # on, the samples never arrive, and the next packet's sequence jumps (a gap)
+        lost = self._pending_lost if self._pending_lost is not None else self._lost_packets()
+        self._pending_lost = None
+        total = (lost + 1) * n
+        k = seq + np.arange(total)
         t = self._t_start + k / self._fs
         due = float(t[-1])
         if self._realtime:
             wait = due - self.clock.now()
             if wait > timeout:
+                self._pending_lost = lost
                 self.clock.sleep(timeout)
                 raise DeviceTimeoutError(f"emg/sim: the next {n} samples are due in {wait:.3f} s, beyond "
                                          f"the {timeout:g} s timeout; read with a longer timeout or a "
@@ -226,15 +259,53 @@ class SimEmgSource(EmgSource):
             self.clock.sleep_until(due)
         override = self._override
         if override is not None:
-            closure, cc = np.full(n, override[0]), np.full(n, override[1])
+            closure, cc = np.full(total, override[0]), np.full(total, override[1])
         else:
             closure, cc = self._script.trajectory((k - self._script_origin) / self._fs)
+        accel = None
+        if self._artefact_drive is not None:
+            accel = self._artefact_drive(t)
+            if accel is not None:
+                accel = np.asarray(accel, dtype=np.float64)
+                if accel.ndim == 0 or accel.shape == (3,):
+                    accel = np.broadcast_to(accel, (total,) + accel.shape)
         assert self._model is not None
-        data = self._model.generate(closure, cc)
+        data = self._model.generate(closure, cc, accel)
+        self._adc(data)
+        self._seq = seq + total
+        if lost:
+            self._packets_lost += lost
+            return EmgChunk(t=t[lost * n:], sequence=seq + lost * n, data=data[lost * n:])
+        return EmgChunk(t=t, sequence=seq, data=data)
+
+    def _adc(self, data: np.ndarray) -> None:
+        """The amplifier/ADC in place: clip at ± full_scale_mv, quantise to adc_bits."""
         fs_v = self._conditions.full_scale_mv * 1e-3
         np.clip(data, -fs_v, fs_v, out=data)
-        self._seq = seq + n
-        return EmgChunk(t=t, sequence=seq, data=data)
+        bits = self._conditions.adc_bits
+        if bits:
+            step = np.float32(2.0 * fs_v / 2 ** bits)
+            np.round(data / step, out=data)
+            data *= step
+
+    def _lost_packets(self) -> int:
+        """How many packets from the next one on are lost (a Gilbert two-state link: mean loss
+        share packet_loss_pct, mean burst loss_burst_packets)."""
+        c = self._conditions
+        p = c.packet_loss_pct / 100.0
+        if p <= 0.0:
+            return 0
+        burst = c.loss_burst_packets
+        enter = min(1.0, p / (burst * (1.0 - p)))
+        leave = 1.0 / burst
+        lost = 0
+        while lost < 1000:
+            u = self._loss_rng.random()
+            self._link_bad = (u >= leave) if self._link_bad else (u < enter)
+            if not self._link_bad:
+                return lost
+            lost += 1
+        return lost
 
     def _close_link(self) -> None:
         pass
@@ -242,3 +313,35 @@ class SimEmgSource(EmgSource):
     def __repr__(self) -> str:
         return (f"<SimEmgSource emg/sim seed={self._seed} script={self._script.name} "
                 f"{self._fs:g} Hz {'open' if self.is_open else 'closed'}>")
+
+
+class ArmAcceleration:
+    """A motion-artefact drive from a robot arm's TCP: the forearm of an operator guiding the
+    arm by hand moves with the TCP (``SimEmgSource.set_artefact_drive(ArmAcceleration(arm))``).
+
+    Each call reads ``arm.state()`` once and returns the TCP acceleration (m/s², 3-vector)
+    from the second difference of the last three TCP positions at the times of the calls,
+    held over the chunk; ``limit_m_s2`` bounds it (a jump of the sim arm is not a 1000 g
+    shake). Zero until three positions are known.
+    """
+
+    def __init__(self, arm, *, limit_m_s2: float = 50.0) -> None:
+        self.arm = arm
+        self.limit = check_finite("limit_m_s2", limit_m_s2, 0.0, 1000.0)
+        self._hist: list[tuple[float, np.ndarray]] = []
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        now = float(np.asarray(t)[-1]) if np.size(t) else 0.0
+        p = np.asarray(self.arm.state().tcp.position, dtype=np.float64)
+        if self._hist and now <= self._hist[-1][0]:
+            self._hist[-1] = (self._hist[-1][0], p)
+        else:
+            self._hist = (self._hist + [(now, p)])[-3:]
+        if len(self._hist) < 3:
+            return np.zeros(3)
+        (t0, p0), (t1, p1), (t2, p2) = self._hist
+        v1, v2 = (p1 - p0) / (t1 - t0), (p2 - p1) / (t2 - t1)
+        a = (v2 - v1) / (0.5 * (t2 - t0))
+        if not np.all(np.isfinite(a)):
+            return np.zeros(3)
+        return np.clip(a, -self.limit, self.limit)

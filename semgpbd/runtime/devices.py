@@ -36,5 +36,7 @@ def open_session_devices(cfg: Config, roles: list[str], *, stack: contextlib.Exi
         _, backend, configured = cfg.device(role)
         if backend == "sim" and role == "emg" and "seed" not in configured:
             opts.setdefault("seed", seed)
+        if backend == "sim" and role == "emg" and "mains_hz" not in configured:
+            opts.setdefault("mains_hz", float(cfg.get("emg.mains_hz")))  # the sim hums at emg.mains_hz
         devices[role] = stack.enter_context(semgpbd.open_device(role, cfg, clock=clock, **opts))
     return devices, clock

@@ -165,15 +165,18 @@ def test_fig2_second_motion_is_much_stronger():
 
 
 def test_set_drive_overrides_the_script_and_clear_drive_returns_to_it():
+    def ac_rms(x):  # the electrodes' DC offsets (typical conditions) are not EMG
+        return rms(x - x.mean(axis=0))
+
     with SimEmgSource(script="idle", chunk_size=100, seed=1) as emg:
         emg.start()
-        quiet = rms(read_seconds(emg, 0.5)[100:])
+        quiet = ac_rms(read_seconds(emg, 0.5)[100:])
         emg.set_drive(0.5, 1.0)
         assert emg.drive == (0.5, 1.0) and emg.health.extra["driven"]
-        stiff = rms(read_seconds(emg, 0.5)[100:])
+        stiff = ac_rms(read_seconds(emg, 0.5)[100:])
         emg.clear_drive()
         assert emg.drive is None
-        after = rms(read_seconds(emg, 0.5)[100:])
+        after = ac_rms(read_seconds(emg, 0.5)[100:])
     # idle = relaxed open hand: only the extensors hold it open
     assert stiff.mean() > 3 * quiet.mean()
     np.testing.assert_allclose(after, quiet, rtol=0.35)
