@@ -4,6 +4,12 @@ Phases advance in *sample time* (samples read / sample rate), so a simulated arm
 fast as the CPU allows and a real one is paced by its own stream. ``on_phase`` is called at
 each phase start (the CLI prints the prompt and a countdown there); a simulated subject
 that can follow the protocol is told to (``follow_protocol``), a person follows the prompts.
+
+Samples are placed by their sequence number (samples since ``start()``), so packets lost on
+the link (a wireless armband loses some in any session) do not shift the phases. A lost
+stretch is filled with the samples just before it (same length: the RMS envelope keeps its
+level, no flat or stuck run is made up); at most :data:`MAX_LOST_FRACTION` of the samples and
+no stretch longer than :data:`MAX_GAP_S` may be lost, else the recording is refused.
 """
 
 from __future__ import annotations
@@ -19,17 +25,28 @@ from semgpbd.emg.notch_highpass_rms import FilterSpec
 from semgpbd.emg.protocol import CalibrationProtocol, Phase
 from semgpbd.errors import CalibrationError
 
-__all__ = ["ProtocolRecording", "record_protocol", "calibrate_source"]
+__all__ = ["ProtocolRecording", "record_protocol", "calibrate_source", "MAX_LOST_FRACTION",
+           "MAX_GAP_S", "assessment_lines", "refusal_doc"]
+
+#: most of the protocol's samples that may be lost on the link (filled) before it is refused
+MAX_LOST_FRACTION = 0.02
+#: longest lost stretch (s) that is filled; a longer one is refused (a phase part missing)
+MAX_GAP_S = 0.1
 
 
 @dataclass(frozen=True)
 class ProtocolRecording:
-    """Raw samples [n, L] (V) of one protocol run and its phases (s from the first sample)."""
+    """Raw samples [n, L] (V) of one protocol run and its phases (s from the first sample).
+
+    ``gaps``: sequence gaps (lost stretches) during the protocol; ``lost``: samples lost and
+    filled (see the module).
+    """
 
     raw: np.ndarray
     sample_rate: float
     phases: list[Phase]
     gaps: int
+    lost: int = 0
 
 
 def record_protocol(emg: EmgSource, protocol: CalibrationProtocol, *,
@@ -42,30 +59,55 @@ def record_protocol(emg: EmgSource, protocol: CalibrationProtocol, *,
         follow(protocol)
     fs = float(emg.sample_rate)
     need = int(np.ceil(protocol.duration * fs))
-    gaps_before = emg.health.sequence_gaps
+    raw = np.zeros((need, int(emg.channels)))
+    got = np.zeros(need, dtype=bool)
     emg.start()
-    chunks: list[np.ndarray] = []
-    have = 0
+    end = 0  # one past the highest sample index received
     next_phase = 0
     try:
-        while have < need:
-            t = have / fs
+        while end < need:
+            t = end / fs
             while next_phase < len(phases) and phases[next_phase].t0 <= t:
                 if on_phase is not None:
                     on_phase(phases[next_phase], next_phase, len(phases))
                 next_phase += 1
             chunk = emg.read(timeout=read_timeout)
-            chunks.append(np.asarray(chunk.data))
-            have += len(chunk)
+            if not len(chunk):
+                continue
+            a = int(chunk.sequence)
+            if a >= need:  # the protocol's time is over (the packets carrying its end were lost)
+                end = need
+                continue
+            if a < 0:
+                continue
+            b = min(need, a + len(chunk))
+            fresh = ~got[a:b]  # a repeated packet does not overwrite what arrived first
+            raw[a:b][fresh] = np.asarray(chunk.data, dtype=np.float64)[: b - a][fresh]
+            got[a:b] = True
+            end = max(end, b)
     finally:
         emg.stop()
-    gaps = emg.health.sequence_gaps - gaps_before
-    if gaps:
-        raise CalibrationError(f"the armband dropped samples {gaps} time(s) during the protocol; "
-                               "the phases no longer line up with the recording. Move closer / "
-                               "check the link and record again")
-    raw = np.concatenate(chunks, axis=0)[:need]
-    return ProtocolRecording(raw, fs, phases, gaps)
+    lost_idx = np.flatnonzero(~got)
+    gaps = 0
+    if lost_idx.size:
+        starts = np.concatenate(([0], np.flatnonzero(np.diff(lost_idx) > 1) + 1))
+        stops = np.concatenate((starts[1:], [lost_idx.size]))
+        runs = [(int(lost_idx[i]), int(lost_idx[j - 1]) + 1) for i, j in zip(starts, stops)]
+        gaps = len(runs)
+        longest = max(b - a for a, b in runs)
+        if lost_idx.size > MAX_LOST_FRACTION * need or longest > MAX_GAP_S * fs:
+            raise CalibrationError(
+                f"the armband lost {100 * lost_idx.size / need:.1f} % of the samples in {gaps} "
+                f"stretch(es), the longest {longest / fs:.2f} s (at most "
+                f"{100 * MAX_LOST_FRACTION:g} % and {MAX_GAP_S:g} s can be filled); move closer to "
+                "the receiver or check the link, then record again")
+        for a, b in runs:  # fill with the stretch just before (after, at the very start)
+            n = b - a
+            src = raw[a - n:a] if a >= n else raw[b:b + n]
+            if src.shape[0] < n:
+                src = np.resize(src if src.size else np.zeros((1, raw.shape[1])), (n, raw.shape[1]))
+            raw[a:b] = src
+    return ProtocolRecording(raw, fs, phases, gaps, int(lost_idx.size))
 
 
 def calibrate_source(emg: EmgSource, *, protocol: CalibrationProtocol, spec: FilterSpec,
