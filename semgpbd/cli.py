@@ -733,8 +733,30 @@ def cmd_report(args) -> int:
         print(f"{len(doc['figures'])} figure(s) in {out}")
         for k, v in doc["figures"].items():
             print(f"  {k:<24} {v}")
+        for j, end in doc.get("ends", {}).items():   # how each session ended (docs/journal.md)
+            print(f"  session {j}: {end}")
         for w in doc.get("warnings", []):
             print(f"  warning: {w}")
+
+    _emit(args, doc, human)
+    return 0
+
+
+def cmd_program(args) -> int:
+    """``semgpbd program --from-journal J [--out P] [--force]``: rebuild a program (docs/journal.md)."""
+    from semgpbd.runtime.program_rebuild import rebuild_program_file
+
+    _config(args)
+    doc = rebuild_program_file(args.from_journal, args.out, force=args.force)
+    if not doc["complete"]:
+        print(f"semgpbd: warning: the journal's session did not end cleanly ({doc['journal_end']}); "
+              "the program holds what was taught until then", file=sys.stderr)
+
+    def human():
+        print(f"program rebuilt from {doc['journal']} into {doc['path']} ({doc['duration_s']:.1f} s, "
+              f"{doc['samples']} samples; journal end: {doc['journal_end']})")
+        print(f"  programming events: {', '.join(doc['events']) or 'none'}; "
+              f"gripper actions: {doc['gripper_actions']}")
 
     _emit(args, doc, human)
     return 0
@@ -974,6 +996,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("sessions", nargs="+", help="journal files or directories holding them")
     s.add_argument("--out", default="semgpbd-out/report", help="directory for the PNG figures")
     s.set_defaults(func=cmd_report)
+
+    s = sub.add_parser("program", parents=[common], help="rebuild a taught program from its teach journal")
+    s.add_argument("--from-journal", required=True, metavar="J", help="teach journal (P.teach.journal)")
+    s.add_argument("--out", default=None, help="program file to write (default: the journal's name "
+                                               "with .teach.journal replaced by .json)")
+    s.add_argument("--force", action="store_true", help="replace an existing --out")
+    s.set_defaults(func=cmd_program)
 
     s = sub.add_parser("bench", parents=[common], help="measure performance against baselines")
     s.add_argument("--quick", action="store_true", help="fewer repetitions")

@@ -89,6 +89,8 @@ class _Session:
     feedback: list[dict[str, Any]]
     name: str = ""                      # unique, file-name-safe stem
     warnings: list[str] = field(default_factory=list)
+    #: how the session ended (JournalReader.end: status, reason, text)
+    end: dict[str, Any] = field(default_factory=lambda: {"status": "unknown", "reason": None, "text": ""})
 
     @property
     def has_robot(self) -> bool:
@@ -139,9 +141,15 @@ def _load(path: Path) -> _Session:
             robot = r.robot()
             events = sorted(r.events(), key=lambda e: float(e["t"]))     # stable: ties keep id order
             feedback = r.feedback()
+            end = r.end
     except (sqlite3.DatabaseError, ValueError, TypeError, OverflowError) as exc:
         raise ProgramFormatError(f"journal {path} cannot be read (damaged?): {exc}", path=str(path)) from None
     warnings = []
+    if end["status"] in ("interrupted", "crashed", "unknown"):
+        # an incomplete journal (interrupted, crashed, killed or older) is drawn as far as it got
+        # (a safety stop is a recorded end, listed in "ends" like every other)
+        warnings.append(f"{path}: incomplete journal, {end['text']}; its figures show what was "
+                        "recorded until then")
     kind = meta.get("kind")
     if kind is None:
         kind = "replay" if "displaced_mm" in meta else "teach"
@@ -153,7 +161,7 @@ def _load(path: Path) -> _Session:
         raise ProgramFormatError(f"journal {path}: meta 'subject' must be a string or a number, got "
                                  f"{subject!r}", field="meta.subject", path=str(path))
     return _Session(path=path, meta=meta, kind=str(kind), subject=subject, est=est, robot=robot,
-                    events=events, feedback=feedback, warnings=warnings)
+                    events=events, feedback=feedback, warnings=warnings, end=end)
 
 
 def _unique_names(sessions: list[_Session]) -> None:
@@ -813,6 +821,7 @@ def build_report(paths: list[str | Path] | str | Path, out_dir: str | Path, *,
     under them, recursively, sorted) and write the report figures into ``out_dir``.
 
     Returns ``{"figures": {name: path}, "sessions": n, "subjects": [...], "warnings": [...],
+    "ends": {journal: how its session ended (docs/journal.md), a warning when incomplete},
     "cc_feedback": {journal: {...}}, "cc_by_phase": {phase: {"n", "median", "q1", "q3",
     "mean", "min", "max", "above_tau", "sessions", "teleoperated_fraction"}}, "trajectories":
     {...}, "trajectory_cc": {journal: {...}}, "displaced_insertion": {...} | None}``.
@@ -831,6 +840,7 @@ def build_report(paths: list[str | Path] | str | Path, out_dir: str | Path, *,
     for f in files:
         say(f"reading {f}")
         s = _load(f)
+        say(f"  {f}: {s.end['text']}")
         warnings += s.warnings
         sessions.append(s)
     _unique_names(sessions)
@@ -848,6 +858,7 @@ def build_report(paths: list[str | Path] | str | Path, out_dir: str | Path, *,
         warnings.append("no task locations ('locations' meta) in the journals: figures drawn without them")
     figures: dict[str, str] = {}
     result: dict[str, Any] = {"figures": figures, "sessions": len(sessions), "subjects": subjects,
+                              "ends": {str(s.path): s.end["text"] for s in sessions},
                               "warnings": warnings, "cc_feedback": {}, "cc_by_phase": {},
                               "trajectories": None, "trajectory_cc": {}, "displaced_insertion": None}
 

@@ -118,6 +118,10 @@ def run_teach(*, arm: RobotArm, emg: EmgSource, session: ProgrammingSession, clo
     cc_t: list[np.ndarray] = []
     cc_v: list[np.ndarray] = []
     fs = emg.sample_rate
+    if journal is not None:
+        # what `semgpbd program --from-journal` needs to rebuild this program exactly
+        journal.set_meta("program", {"rate_hz": float(settings.rate_hz), "compliance_kind": rec.compliance_kind,
+                                     "metadata": dict(metadata or {})})
     emg.start()
     t0 = clock.now()
     emg_due = t0
@@ -257,7 +261,7 @@ def run_teach(*, arm: RobotArm, emg: EmgSource, session: ProgrammingSession, clo
                     gripper_closed=gripper_closed, cc=cc_last, q=st.q)
             if journal is not None:
                 journal.append_robot(t - t0, st.tcp.position, st.tcp.orientation, st.wrench[:3], mode=mode,
-                                     compliance=compliance, gripper_closed=gripper_closed)
+                                     compliance=compliance, gripper_closed=gripper_closed, cc=cc_last)
                 journal.maybe_commit()
             k += 1
             if act.done:
@@ -277,6 +281,8 @@ def run_teach(*, arm: RobotArm, emg: EmgSource, session: ProgrammingSession, clo
         emg.stop()
     if ended_by == "time limit":   # issue 12 item 11: say it, the operator did not end it
         say(f"t {k * dt:6.2f} s  the time limit of {settings.max_seconds:g} s ended the demonstration")
+    if journal is not None:
+        journal.set_meta("ended_by", ended_by)
     if getattr(journal, "record_end", None) is not None:
         journal.record_end("complete", "time limit of %g s" % settings.max_seconds
                            if ended_by == "time limit" else f"ended by the {ended_by}")

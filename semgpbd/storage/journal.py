@@ -45,7 +45,7 @@ CREATE TABLE IF NOT EXISTS estimate (id INTEGER PRIMARY KEY, t REAL NOT NULL, cc
     closure REAL NOT NULL);
 CREATE TABLE IF NOT EXISTS robot (id INTEGER PRIMARY KEY, t REAL NOT NULL, x REAL, y REAL, z REAL,
     qx REAL, qy REAL, qz REAL, qw REAL, fx REAL, fy REAL, fz REAL, mode TEXT, compliance REAL,
-    gripper_closed INTEGER);
+    gripper_closed INTEGER, cc REAL);
 CREATE TABLE IF NOT EXISTS event (id INTEGER PRIMARY KEY, t REAL NOT NULL, kind TEXT NOT NULL,
     doc TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS feedback (id INTEGER PRIMARY KEY, t REAL NOT NULL, op TEXT NOT NULL,
@@ -178,11 +178,14 @@ class SessionJournal:
         self._touch()
 
     def append_robot(self, t: float, position, orientation, force=(0.0, 0.0, 0.0), *, mode: str = "",
-                     compliance: float = 0.0, gripper_closed: bool = False) -> None:
+                     compliance: float = 0.0, gripper_closed: bool = False,
+                     cc: float | None = None) -> None:
+        """One recorder tick; ``cc`` the CC-level the program records with it (None: not known)."""
         self._db.execute("INSERT INTO robot (t, x, y, z, qx, qy, qz, qw, fx, fy, fz, mode, compliance, "
-                         "gripper_closed) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                         "gripper_closed, cc) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                          (float(t), *map(float, position), *map(float, orientation), *map(float, force),
-                          mode, float(compliance), int(bool(gripper_closed))))
+                          mode, float(compliance), int(bool(gripper_closed)),
+                          None if cc is None else float(cc)))
         self._touch()
 
     def append_event(self, t: float, kind: str, doc: dict[str, Any]) -> None:
@@ -383,12 +386,19 @@ class JournalReader:
         return {"t": rows[:, 0], "cc": rows[:, 1], "closure": rows[:, 2]}
 
     def robot(self) -> dict[str, np.ndarray]:
+        """The recorder ticks; ``cc`` (NaN where not recorded) only when the journal has it
+        (journals before the column was added do not)."""
+        cols = {r[1] for r in self._rows("robot", "PRAGMA table_info(robot)")}
+        has_cc = "cc" in cols
         rows = self._rows("robot", "SELECT t, x, y, z, qx, qy, qz, qw, fx, fy, fz, compliance, "
-                                   "gripper_closed, mode FROM robot ORDER BY id")
-        num = self._numeric("robot", [r[:13] for r in rows], 13)
-        return {"t": num[:, 0], "position": num[:, 1:4], "orientation": num[:, 4:8],
-                "force": num[:, 8:11], "compliance": num[:, 11], "gripper_closed": num[:, 12] > 0,
-                "mode": [r[13] for r in rows]}
+                                   f"gripper_closed, {'cc' if has_cc else 'NULL'}, mode FROM robot ORDER BY id")
+        num = self._numeric("robot", [r[:14] for r in rows], 14)
+        out = {"t": num[:, 0], "position": num[:, 1:4], "orientation": num[:, 4:8],
+               "force": num[:, 8:11], "compliance": num[:, 11], "gripper_closed": num[:, 12] > 0,
+               "mode": [r[14] for r in rows]}
+        if has_cc:
+            out["cc"] = num[:, 13]
+        return out
 
     def events(self) -> list[dict[str, Any]]:
         out = []
