@@ -5,13 +5,15 @@
 #   make simavr    the simavr runner of the image with its UART on a pty (build/sim/coin_simavr)
 #   make flash PORT=/dev/ttyUSB0   program an Arduino Uno/Nano through its bootloader (avrdude)
 HOST_CC ?= gcc
-CFLAGS_HOST = -std=c99 -O2 -Wall -Wextra -Werror -pedantic -Isrc
+# EXTRA_CFLAGS: build-time options, e.g. -DCOIN_WATCHDOG_MS=10000 '-DCOIN_SERIAL="CB-0002"' -DCOIN_FAULT_PIN_PD4
+EXTRA_CFLAGS ?=
+CFLAGS_HOST = -std=c99 -O2 -Wall -Wextra -Werror -pedantic -Isrc $(EXTRA_CFLAGS)
 AVR_CC = avr-gcc
 AVR_MCU ?= atmega328p
 F_CPU ?= 16000000UL
 BAUD ?= 115200
 AVR_CFLAGS = -std=c99 -Os -Wall -Wextra -Werror -mmcu=$(AVR_MCU) -DF_CPU=$(F_CPU) -DCOIN_BAUD=$(BAUD) \
-             -ffunction-sections -fdata-sections -Isrc
+             -ffunction-sections -fdata-sections -Isrc $(EXTRA_CFLAGS)
 AVR_LDFLAGS = -Wl,--gc-sections
 PORT ?= /dev/ttyUSB0
 # 115200 for an Uno (optiboot), 57600 for an old-bootloader Nano
