@@ -31,7 +31,7 @@ from hil_fixtures.pytest_plugin import _emulators
 
 ID = {"model": "coin-bracelet-emu", "firmware": "1.0.0", "serial": "EMU-0001"}
 FB2 = Pattern("FB#2", (Pulse(0.0, 0.25), Pulse(0.5, 0.25)))
-TOL = 0.03  # s: the pin's edges against the pattern (a loaded 2-core CI machine)
+TOL = 0.05  # s: the pin's edges against the pattern (the host build wakes by poll(): a loaded 2-core CI machine)
 
 
 @pytest.fixture(scope="module")
@@ -196,7 +196,9 @@ def test_the_watchdog_stops_the_motor_when_the_host_goes_silent(make_device):
         time.sleep(0.5)  # silence
         assert dev.log[-1].action == "watchdog"
         cut = dev.log[-1].t
-        assert 0.6 + 0.3 - TOL <= cut - t_on <= 0.6 + 0.3 + 0.1 + TOL
+        fed = dev.received[-1].t  # the last IDENTIFY reached the firmware just after this
+        assert dev.received[-1].command == "IDENTIFY" and fed - t_on >= 0.6 - TOL
+        assert 0.3 - TOL <= cut - fed <= 0.3 + TOL
         assert dev.pwm_at(cut + 0.01) == 0.0
         motor.set_intensity(0.2)  # a new command works as before
         assert dev.log[-1].action == "intensity"

@@ -129,10 +129,12 @@ static uint8_t list_level(coin_core_t *c, uint32_t now)
     return 0;
 }
 
-static int motor_busy(const coin_core_t *c)
+/* What the watchdog guards: a continuous vibration, which would last for ever. A pulse list
+ * ends by itself (at most 65535 + 65535 ms after its start), so a host silent while its
+ * pattern plays is no fault. */
+static int motor_unbounded(const coin_core_t *c)
 {
-    return (c->mode == MODE_CONTINUOUS && c->level > 0)
-        || (c->mode == MODE_LIST && c->list_pos < c->list_count);
+    return c->mode == MODE_CONTINUOUS && c->level > 0;
 }
 
 static void motor_off(coin_core_t *c, uint32_t now)
@@ -152,7 +154,7 @@ void coin_tick(coin_core_t *c, uint32_t now)
         motor_off(c, now); /* a driver fault stops the motor; the host learns it on its next command */
         emit(c, COIN_EV_STOP, now, 0, f, 0, 0);
     }
-    if (c->watchdog_ms != 0 && motor_busy(c) && now - c->last_rx >= c->watchdog_ms) {
+    if (c->watchdog_ms != 0 && motor_unbounded(c) && now - c->last_rx >= c->watchdog_ms) {
         motor_off(c, now);
         emit(c, COIN_EV_WATCHDOG, now, 0, 0, 0, 0);
     }
@@ -174,7 +176,7 @@ uint32_t coin_wait_ms(const coin_core_t *c, uint32_t now)
         uint32_t edge = elapsed < p->start_ms ? p->start_ms : (uint32_t)p->start_ms + p->duration_ms;
         wait = edge > elapsed ? edge - elapsed : 0;
     }
-    if (c->watchdog_ms != 0 && motor_busy(c)) {
+    if (c->watchdog_ms != 0 && motor_unbounded(c)) {
         uint32_t since = now - c->last_rx;
         uint32_t left = since >= c->watchdog_ms ? 0 : c->watchdog_ms - since;
         if (left < wait) {

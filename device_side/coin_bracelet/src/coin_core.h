@@ -4,8 +4,8 @@
  * It implements the bracelet side of the semgpbd coin-bracelet protocol, version 1
  * (docs/protocols/coin-bracelet.md; the reference is the docstring of
  * plugins/semgpbd_vibro/coin_protocol.py): frame parser with resynchronisation, CRC-8,
- * ACK/NACK, the pulse-list scheduler, IDENTIFY, and a watchdog that turns the motor off
- * when the host has been silent for `watchdog_ms`.
+ * ACK/NACK, the pulse-list scheduler, IDENTIFY, and a watchdog that turns a continuous
+ * vibration off when the host has been silent for `watchdog_ms` (a pulse list ends by itself).
  *
  * A board supplies three things through coin_io_t: write bytes to the UART, set the PWM
  * level of the motor pin, and (optionally) report a hardware fault and trace events. Time
@@ -67,7 +67,7 @@ typedef enum {
     COIN_EV_PLAY,          /* new pulse list */
     COIN_EV_APPEND,        /* pulses appended to the running list */
     COIN_EV_STOP,          /* motor off, list cleared (STOP, or PLAY with count 0) */
-    COIN_EV_WATCHDOG,      /* host silent for watchdog_ms: motor off, list cleared */
+    COIN_EV_WATCHDOG,      /* host silent for watchdog_ms during SET_INTENSITY > 0: motor off */
     COIN_EV_PWM,           /* the PWM level on the pin changed (level) */
     COIN_EV_REPLY,         /* a reply frame was written (seq, level = reply type) */
     COIN_EV_RX_ERROR       /* a received stretch was dropped (bad CRC, garbage) */

@@ -329,11 +329,21 @@ static void test_watchdog_turns_the_motor_off_when_the_host_is_silent(void)
     CHECK(pwm_level == 0 && watchdog_events == 1, "off after 1000 ms of silence");
     coin_tick(&core, 5000);
     CHECK(watchdog_events == 1, "fires once");
-    /* an idle motor does not trip it; a long-finished list neither */
+    /* an idle motor does not trip it */
     feed_hex("a5 03 04 00 e9", 6000);
     out_len = 0;
     coin_tick(&core, 9000);
     CHECK(watchdog_events == 1, "no watchdog while off");
+    /* a pulse list ends by itself: it plays to its end however long the host is silent */
+    {
+        uint8_t p[2 + 5] = {0, 1, 0xB8, 0x0B, 0xD0, 0x07, 200}; /* start 3000 ms, 2000 ms at 200 */
+        feed_frame(40, COIN_CMD_PLAY, p, sizeof p, 10000);
+        CHECK(acked(40, COIN_CMD_PLAY), "PLAY acked");
+        coin_tick(&core, 10000 + 4500);
+        CHECK(pwm_level == 200 && watchdog_events == 1, "still playing 4.5 s after the last frame");
+        coin_tick(&core, 10000 + 5000);
+        CHECK(pwm_level == 0 && watchdog_events == 1, "list over, no watchdog");
+    }
 }
 
 static void test_fault_stops_a_running_motor(void)
