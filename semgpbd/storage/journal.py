@@ -78,13 +78,18 @@ def end_text(status: str, reason: str | None) -> str:
 
 
 def _end_from_exception(exc: BaseException) -> tuple[str, str]:
-    from semgpbd.errors import SafetyStop
-    from semgpbd.runtime.signals import Terminated
+    """The end an exception leaving the session means. A KeyboardInterrupt with a ``signum``
+    (semgpbd.runtime.signals.Terminated: SIGTERM, SIGHUP) names its signal; a bare one is Ctrl-C."""
+    import signal
 
-    if isinstance(exc, Terminated):
-        return "interrupted", exc.name
+    from semgpbd.errors import SafetyStop
+
     if isinstance(exc, KeyboardInterrupt):
-        return "interrupted", "SIGINT"
+        signum = getattr(exc, "signum", None)
+        try:
+            return "interrupted", signal.Signals(signum).name if signum is not None else "SIGINT"
+        except ValueError:
+            return "interrupted", f"signal {signum}"
     if isinstance(exc, SafetyStop):
         return "safety_stop", str(exc)
     return "crashed", f"{type(exc).__name__}: {exc}"
