@@ -25,7 +25,7 @@ def naive_decode(packet: bytes, resolution: int, full_scale_v: float = FULL_SCAL
         raise ValueError("not an EMG packet")
     payload = packet[1:]
     mid = 128 if resolution == 8 else 2048
-    scale = full_scale_v / mid
+    scale = full_scale_v / (mid - 1)
     values = []
     if resolution == 8:
         for b in payload:

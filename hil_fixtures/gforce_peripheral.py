@@ -107,7 +107,8 @@ class GForcePeripheral:
 
     ``name`` (advertised; registry key), ``seed`` / ``script`` (the synthetic subject),
     ``full_scale_v`` (±V the ADC codes span, as the backend's), ``max_rate_8bit`` /
-    ``max_rate_12bit`` (Hz it accepts: 1000 / 500, the **[verify]** limits of docs/protocols/gforcepro.md),
+    ``max_rate_12bit`` (Hz it accepts: 1000 / 1000, the vendor's examples run 12-bit at 500 and
+    1000 Hz; the armband's own limits are **[verify]**, docs/protocols/gforcepro.md),
     ``mtu`` (largest ATT MTU it grants, 247), ``battery`` (%), ``clock``, ``speed`` (SimClock
     only: sim seconds per real second at most), ``model``, ``serial``, ``firmware``,
     ``loop_s`` (None: synthesise the signal continuously; a number: synthesise that many
@@ -118,7 +119,7 @@ class GForcePeripheral:
 
     def __init__(self, *, name: str | None = None, seed: int = 0, script: str = "idle",
                  full_scale_v: float = gp.DEFAULT_FULL_SCALE_V, max_rate_8bit: int = 1000,
-                 max_rate_12bit: int = 500, mtu: int = 247, battery: int = 87, clock: Clock | None = None,
+                 max_rate_12bit: int = 1000, mtu: int = 247, battery: int = 87, clock: Clock | None = None,
                  speed: float = math.inf, model: str = "gForcePro", serial: str | None = None,
                  firmware: str = "2.1.7-emu", loop_s: float | None = None, on_event: Callable[[PeripheralEvent], None] | None = None) -> None:
         import semgpbd_sim.emg_model  # noqa: F401  (imported here: ~1 s the first time, which
@@ -164,6 +165,10 @@ class GForcePeripheral:
         #: EMG packets notified, and samples lost to outages (drops and stalls)
         self.packets_sent = 0
         self.samples_lost = 0
+        if self.loop_s is not None:
+            # synthesise the repeated block for the usual 1 kHz now: made at the first packet,
+            # it holds the event loop (and a SimClock with it) while the backend waits
+            self._samples(1000.0, 0)
 
     # lifecycle (what the pytest fixture drives) -----------------------------------------------
     def start(self) -> "GForcePeripheral":
@@ -228,7 +233,8 @@ class GForcePeripheral:
         if self.loop_s is None or getattr(self, "_loop_block", None) is None or self.emg_config is None:
             raise RuntimeError("expected_codes needs a loop_s peripheral that has streamed")
         blk = self._loop_block
-        return gp.volts_to_codes(blk[(k0 + np.arange(n)) % len(blk)], self.emg_config.resolution, self.full_scale_v)
+        return gp.volts_to_codes(blk[(k0 + np.arange(n)) % len(blk)][:, self._channel_index()],
+                                 self.emg_config.resolution, self.full_scale_v)
 
     @property
     def connected(self) -> bool:
@@ -339,8 +345,8 @@ class GForcePeripheral:
                 cfg = gp.decode_emg_config(params)
             except gp.ProtocolError:
                 return 2, b""
-            if cfg.channel_mask != 0xFF or cfg.packet_bytes != 128 or cfg.sample_rate > self.max_rate[cfg.resolution]:
-                return 2, b""  # this armband: 8 channels, 128-byte packets, rate limits [verify]
+            if not self._accepts(cfg):
+                return 2, b""
             self.emg_config = cfg
             self._stream_changed()
             return 0, b""
@@ -376,6 +382,23 @@ class GForcePeripheral:
         task, self._stream_task = self._stream_task, None
         if task is not None and not task.done() and task is not _current_task():
             task.cancel()
+
+    def _accepts(self, cfg: gp.EmgConfig) -> bool:
+        """The EMG configurations this armband takes: every one the vendor's own code sends
+        (packet lengths 16, 32, 48 and 128; channel masks other than 0xFF, e.g. 0x0F, 0x01;
+        8- or 12-bit up to the rate limits) - any of its 8 channels, a packet holding whole
+        samples that fits one notification at the granted MTU. What a real armband answers
+        outside the vendor's examples is [verify]."""
+        if not 0 < cfg.channel_mask <= 0xFF or not 0 < cfg.sample_rate <= self.max_rate[cfg.resolution]:
+            return False
+        sample_bytes = cfg.channels * (1 if cfg.resolution == 8 else 2)
+        client = self._client
+        mtu = client.mtu_size if client is not None else self.max_mtu
+        return cfg.packet_bytes % sample_bytes == 0 and 0 < cfg.packet_bytes <= min(mtu - 4, 0xFF)
+
+    def _channel_index(self) -> np.ndarray:
+        mask = self.emg_config.channel_mask if self.emg_config is not None else 0xFF
+        return np.array([i for i in range(8) if mask >> i & 1])
 
     def _generator(self, fs: float) -> "_Subject":
         if self._gen is None or self._gen_fs != fs:
@@ -473,7 +496,7 @@ class GForcePeripheral:
                     bad = fault.params.get("data", bytes([gp.NTF_EMG]) + bytes(100))
                     self._client._notify(gp.DATA_CHAR_UUID, bytes(bad))
                     continue
-            codes = gp.volts_to_codes(data, cfg.resolution, self.full_scale_v)
+            codes = gp.volts_to_codes(data[:, self._channel_index()], cfg.resolution, self.full_scale_v)
             packet = bytes([gp.NTF_EMG]) + gp.encode_emg(codes, cfg.resolution)
             client = self._client
             if client is None:

@@ -20,10 +20,13 @@ _oymotion_streamer.py, zhoukaisspu/gForceSDK for the Android UUIDs):
   ``3f e8 03 ff 00 80 08`` (1 kHz, 8 channels, 128 bytes, 8-bit); 0x46 reads the 6 bytes back.
   Notification switch 0x4F with a u32 LE mask (EMG_RAW 0x80): ``4f 80 00 00 00``.
 
-Volts scaling is **[verify]**: the public SDKs hand out raw ADC codes and no source gives the
-analog front end's reference and gain. :func:`codes_to_volts` maps a code ``c`` of an
-``r``-bit ADC to ``(c - 2**(r-1)) / 2**(r-1) * full_scale_v``: mid-scale is 0 V and the
-code range spans ±``full_scale_v`` (configurable, default :data:`DEFAULT_FULL_SCALE_V`).
+Volts follow the vendor's own scaling (OYMotion's newest ``examples/sample.py`` and LibEMG's
+Windows streamer): a code ``c`` of an ``r``-bit ADC with mid-scale ``m = 2**(r-1)`` is
+``(c - m) * 2.5 / 1200 / (m - 1)`` V, i.e. a 2.5 V reference behind a gain of 1200, about
+±2.08 mV. :func:`codes_to_volts` computes ``(c - m) / (m - 1) * full_scale_v`` with
+``full_scale_v`` = 2.5/1200 V by default (:data:`DEFAULT_FULL_SCALE_V`; configurable, and
+[verify] against an armband: the vendor code is the only source). semgpbd used to span
+±5 mV over ``m`` codes, an older reading with no source.
 
 Every decoder raises :class:`~semgpbd.errors.ProtocolError` (never anything else) on bad input.
 """
@@ -112,9 +115,9 @@ NOTIFICATION_NAMES: dict[int, str] = {1: "ACC", 2: "GYRO", 3: "MAG", 4: "EULER",
                                       7: "GESTURE", 8: "EMG_ADC", 9: "HID_MOUSE", 10: "HID_JOYSTICK",
                                       11: "STATUS", 12: "LOG", 0xFF: "PARTIAL"}
 
-#: default ±range (V) the ADC code span is mapped to: **[verify]**, no public source gives the
-#: gForcePro front end's reference and gain; the same value as the simulated armband's ADC
-DEFAULT_FULL_SCALE_V = 5e-3
+#: default ±range (V) of the codes mid ± (mid - 1): the vendor's 2.5 V reference over a gain of
+#: 1200 (its sample.py and LibEMG's streamer); [verify] against an armband
+DEFAULT_FULL_SCALE_V = 2.5 / 1200
 
 _MAX_PIECES = 256  # k is one byte
 
@@ -372,9 +375,10 @@ def decode_emg(payload: bytes, resolution: int, channels: int = 8) -> np.ndarray
 
 
 def codes_to_volts(codes: np.ndarray, resolution: int, full_scale_v: float) -> np.ndarray:
-    """ADC codes → float32 volts: ``(c - 2**(r-1)) / 2**(r-1) * full_scale_v`` (**[verify]**)."""
+    """ADC codes → float32 volts: ``(c - m) / (m - 1) * full_scale_v`` with ``m = 2**(r-1)``
+    (the vendor's scaling: see the module docstring)."""
     mid = 128.0 if resolution == 8 else 2048.0
-    return ((codes.astype(np.float32) - np.float32(mid)) * np.float32(full_scale_v / mid)).astype(np.float32)
+    return ((codes.astype(np.float32) - np.float32(mid)) * np.float32(full_scale_v / (mid - 1))).astype(np.float32)
 
 
 _LUTS: dict[tuple[int, float], np.ndarray] = {}
@@ -416,7 +420,7 @@ def volts_to_codes(volts: np.ndarray, resolution: int, full_scale_v: float) -> n
     fake peripheral to digitise the synthetic EMG)."""
     mid = 128 if resolution == 8 else 2048
     top = 255 if resolution == 8 else 4095
-    c = np.rint(np.asarray(volts, dtype=np.float64) / full_scale_v * mid + mid)
+    c = np.rint(np.asarray(volts, dtype=np.float64) / full_scale_v * (mid - 1) + mid)
     return np.clip(c, 0, top).astype(np.uint16)
 
 

@@ -70,7 +70,7 @@ class GForceProEmg(EmgSource):
     ``sample_rate`` (1000), ``resolution`` (8 or 12), ``channel_mask`` (0xFF), ``packet_bytes``
         (128): the 0x3F EMG config. The armband's limits (1 kHz at 8-bit, 500 Hz at 12-bit) are
         **[verify]**: it answers "bad parameter" (DeviceFaultError) to what it cannot do.
-    ``full_scale_v`` (5e-3)
+    ``full_scale_v`` (2.5/1200 V, the vendor's scale)
         ± volts the ADC code range maps to (**[verify]**; :func:`~semgpbd_gforce.gforce_protocol.codes_to_volts`).
     ``connect_timeout`` (10), ``command_timeout`` (1), ``mtu`` (200; >= 132 needed)
     ``reconnect`` (true), ``reconnect_backoff_s`` (0.02, doubling), ``reconnect_max_backoff_s``

@@ -227,7 +227,8 @@ def test_error_response_is_a_device_fault_with_the_armbands_name(armband, clock,
 
 
 def test_a_rate_the_armband_cannot_do_is_refused_by_it(armband, clock, hil_guard):
-    with emg_for(armband, clock, sample_rate=1000, resolution=12) as emg:  # 12-bit limit 500 Hz [verify]
+    # the vendor's examples run 12-bit at 500 and 1000 Hz; 2 kHz is beyond any of them
+    with emg_for(armband, clock, sample_rate=2000, resolution=12) as emg:
         with pytest.raises(DeviceFaultError, match="bad parameter"):
             hil_guard.call(emg.start, limit_s=LIMIT)
 
@@ -357,3 +358,25 @@ def test_the_fake_started_by_hand_streams_until_ctrl_c():
     assert any('backend = "gforcepro"' in x for x in lines)
     assert lines[-1].startswith("samples=") and "errors=0" in lines[-1], (lines, proc.stderr.read())
     assert rc == 0
+
+
+# -- every configuration the vendor's own code sends ----------------------------------------------
+@pytest.mark.parametrize("rate, mask, packet, bits", [
+    (1000, 0xFF, 128, 8),   # LibEMG bluepy streamer, gForceSDKPython
+    (1000, 0xFF, 16, 8),    # the newest lib_gforce default
+    (1000, 0xFF, 32, 8),    # LibEMG's Windows streamer
+    (100, 0xFF, 48, 12),    # the glove example, 100 Hz 12-bit
+    (500, 0xFF, 128, 12),   # 12-bit at 500 Hz
+    (1000, 0xFF, 128, 12),  # 12-bit at 1000 Hz (vendor example)
+    (1000, 0x0F, 32, 8),    # four channels
+    (1000, 0x01, 16, 8),    # one channel
+])
+def test_every_configuration_the_vendor_sends_streams_byte_exact(armband, clock, hil_guard, rate, mask, packet, bits):
+    with emg_for(armband, clock, sample_rate=rate, channel_mask=mask, packet_bytes=packet, resolution=bits) as emg:
+        hil_guard.call(emg.start, limit_s=LIMIT)
+        chunks = read_samples(hil_guard, emg, 200)
+        assert emg.channels == bin(mask).count("1") and chunks[0].data.shape[1] == emg.channels
+        check_against_sent(armband, emg, chunks)
+        assert armband.emg_config == gp.EmgConfig(rate, mask, packet, bits)
+        spp = packet // (emg.channels * (1 if bits == 8 else 2))
+        assert armband.packets_sent >= 200 // spp

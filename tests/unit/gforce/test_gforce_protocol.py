@@ -137,13 +137,26 @@ def test_decode_refuses_bad_lengths_and_13_bit_values():
         gp.decode_emg(bytes.fromhex("00 10") + bytes(126), 12)
 
 
+def test_volts_scaling_is_the_vendors():
+    """Pinned to the vendor's own formula (OYMotion examples/sample.py, LibEMG's Windows
+    streamer): (c - 128) * 2.5 / 1200 / 127 V at 8 bits, (c - 2048) * 2.5 / 1200 / 2047 at 12."""
+    c8 = np.array([[0, 128, 255, 64, 200]], np.uint16)
+    v8 = gp.codes_to_volts(c8, 8, gp.DEFAULT_FULL_SCALE_V)
+    assert v8.dtype == np.float32
+    np.testing.assert_allclose(v8[0], [(int(c) - 128) * 2.5 / 1200 / 127 for c in c8[0]], rtol=1e-6)
+    c12 = np.array([[0, 2048, 4095, 1000]], np.uint16)
+    v12 = gp.codes_to_volts(c12, 12, gp.DEFAULT_FULL_SCALE_V)
+    np.testing.assert_allclose(v12[0], [(int(c) - 2048) * 2.5 / 1200 / 2047 for c in c12[0]], rtol=1e-6)
+    assert gp.DEFAULT_FULL_SCALE_V == pytest.approx(2.0833e-3, rel=1e-4)  # about +-2.08 mV
+
+
 def test_volts_scaling_is_mid_scale_zero_and_full_scale_configurable():
     fs = 2e-3
     v8 = gp.codes_to_volts(np.array([[0, 128, 255, 64]], np.uint16), 8, fs)
     assert v8.dtype == np.float32
-    np.testing.assert_allclose(v8[0], [-fs, 0.0, 127 / 128 * fs, -fs / 2], rtol=1e-6)
+    np.testing.assert_allclose(v8[0], [-128 / 127 * fs, 0.0, fs, -64 / 127 * fs], rtol=1e-6)
     v12 = gp.codes_to_volts(np.array([[0, 2048, 4095]], np.uint16), 12, fs)
-    np.testing.assert_allclose(v12[0], [-fs, 0.0, 2047 / 2048 * fs], rtol=1e-6)
+    np.testing.assert_allclose(v12[0], [-2048 / 2047 * fs, 0.0, fs], rtol=1e-6)
     for bits in (8, 12):
         codes = np.arange(0, 256 if bits == 8 else 4096, dtype=np.uint16).reshape(-1, 8)
         assert np.array_equal(gp.volts_to_codes(gp.codes_to_volts(codes, bits, fs), bits, fs), codes)
