@@ -1069,6 +1069,14 @@ def _run(argv: list[str] | None) -> int:
     except KeyboardInterrupt as exc:   # Ctrl-C, or runtime.signals.Terminated
         print(f"semgpbd: {exc or 'interrupted by signal SIGINT'}", file=sys.stderr)
         return exit_code_for(exc)
+    except BrokenPipeError:
+        raise  # main() ends quietly (the reader of stdout went away)
+    except OSError as exc:  # the machine refused mid-run (disk full, a device node gone): exit 1
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        if getattr(args, "json", False):
+            print(json.dumps({"error": {"type": type(exc).__name__, "message": str(exc)}}))
+        print(f"semgpbd: error: {_one_line(exc.strerror or exc)}{where}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -66,3 +66,15 @@ def test_json_before_stream_prints_one_json_document(tmp_path, capsys):
     assert main(["--json", "-q", "stream", "--seconds", "0.05"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["to"] == "lsl" and doc["emg_samples"] > 0
+
+
+def test_an_os_error_mid_run_is_one_line_and_exit_1(monkeypatch, capsys):
+    import semgpbd.cli as cli
+
+    def full_disk(args):
+        raise OSError(28, "No space left on device", "/data/p.json")
+
+    monkeypatch.setattr(cli, "cmd_devices", full_disk)
+    assert main(["devices"]) == 1
+    err = capsys.readouterr().err
+    assert err == "semgpbd: error: No space left on device (/data/p.json)\n"

@@ -258,6 +258,7 @@ def _replay(program: Path, capsys, *argv: str) -> dict:
 
 
 def test_replay_speed_from_config_slows_the_replay_and_the_option_overrides_it(program, capsys):
+    # three short sim replays (a few s on a loaded machine): the behaviour is the replay's duration
     full = _replay(program, capsys)
     half = _replay(program, capsys, "--set", "replay.speed=0.5")
     override = _replay(program, capsys, "--set", "replay.speed=0.5", "--speed", "1")
