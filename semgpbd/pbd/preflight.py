@@ -156,7 +156,7 @@ def planned_path(program: Program, *, speed: float = 1.0, offset=(0.0, 0.0, 0.0)
     t = np.arange(n) * dt
     rel = program.t - program.t[0]
     tp = np.clip(t * plan.speed, 0.0, float(rel[-1]))
-    pos = np.column_stack([np.interp(tp, rel, plan._pos[:, j]) for j in range(3)])
+    pos = np.column_stack([np.interp(tp, rel, plan.positions[:, j]) for j in range(3)])
     sample = np.minimum(np.searchsorted(rel, tp - 1e-9), len(rel) - 1)
     return t, pos, sample
 

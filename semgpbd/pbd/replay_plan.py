@@ -47,6 +47,13 @@ class ReplayPlan:
         self._quat = q
 
     @property
+    def positions(self) -> np.ndarray:
+        """The program's positions with the offset applied (m), one row per sample (read-only)."""
+        v = self._pos.view()
+        v.setflags(write=False)
+        return v
+
+    @property
     def duration(self) -> float:
         """Replay duration (s) at this speed."""
         return float(self._t[-1] / self.speed)
