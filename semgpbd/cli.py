@@ -151,6 +151,7 @@ def cmd_calibrate(args) -> int:
 
     cfg = _config(args)
     out = check_output_file(args.out, "--out")  # before the subject spends a protocol on it
+    check_roles(cfg, ["emg"])
     say = _progress(args)
     protocol = CalibrationProtocol.from_config(cfg.section("calibration"))
     settings = CalibrationSettings.from_config(cfg.section("calibration"), cfg.section("estimator"),
@@ -787,6 +788,7 @@ def cmd_config(args) -> int:
         _emit(args, {"keys": rows}, lambda: print(config_schema.explain_text(args.explain or None)))
         return 0
     cfg = _config(args)
+    check_roles(cfg, cfg.roles())  # backends registered, options their constructors take
     values = []
 
     def walk(node: dict, prefix: str) -> None:

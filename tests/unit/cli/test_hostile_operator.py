@@ -142,6 +142,17 @@ BAD_COMMAND: dict[str, Row] = {
                                            "6 channels"),
     "teach calibration at another rate": Row(("teach", "--out", "{tmp}/t.json", "--calibration", "{cal8}",
                                               "--set", "devices.emg.options.sample_rate=500"), "500 Hz"),
+    # backend options the constructor would refuse, found before the first device opens
+    "calibrate sim option typo": Row(("calibrate", "--out", "{tmp}/c.json", "--set",
+                                      "devices.emg.options.smaple_rate=1"), "did you mean"),
+    "monitor vibration option typo": Row(("monitor", "--calibration", "{cal8}", "--set",
+                                          "devices.vibrotactile.options.bogus=1"), "from --set"),
+    "teach arm option typo": Row(("teach", "--out", "{tmp}/t.json", "--calibration", "{cal8}", "--set",
+                                  "devices.arm.options.bogus=1"), "devices.arm.options.bogus"),
+    "replay gripper option typo": Row(("replay", "{prog}", "--set", "devices.gripper.options.bogus=1"),
+                                      "devices.gripper.options.bogus"),
+    "config checks the options too": Row(("config", "--set", "devices.emg.options.chunk_size=\"ten\""),
+                                         "chunk_size"),
     # bad files where a file is read
     "replay program missing": Row(("replay", "{missing}"), "does not exist"),
     "replay program empty": Row(("replay", "{empty}", "--journal", "{tmp}/r.journal"), "not valid JSON"),
