@@ -30,10 +30,10 @@ from typing import Any
 import numpy as np
 
 from semgpbd.clock import Clock, MonotonicClock
-from semgpbd.errors import ProgramFormatError
+from semgpbd.errors import ProgramFormatError, SemgpbdError
 
 __all__ = ["JOURNAL_VERSION", "SessionJournal", "JournalReader", "END_STATUSES", "UNKNOWN_END",
-           "journal_path_for", "end_text"]
+           "JournalExistsError", "journal_path_for", "end_text"]
 
 JOURNAL_VERSION = 1
 
@@ -54,6 +54,11 @@ CREATE TABLE IF NOT EXISTS feedback (id INTEGER PRIMARY KEY, t REAL NOT NULL, op
 
 
 _RESERVED_META = ("format", "version")
+
+
+class JournalExistsError(SemgpbdError, FileExistsError):
+    """A journal (or a leftover sidecar of one) is already at the path: journals are never
+    overwritten (a FileExistsError too, for callers that catch that)."""
 
 #: how a session can end (meta ``end.status``)
 END_STATUSES = ("complete", "interrupted", "safety_stop", "crashed")
@@ -138,11 +143,11 @@ class SessionJournal:
         rows.update({k: _meta_json(k, v) for k, v in (meta or {}).items()})
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if self.path.exists():
-            raise FileExistsError(f"journal {self.path} already exists; journals are append-only "
+            raise JournalExistsError(f"journal {self.path} already exists; journals are append-only "
                                   "records of one session, choose a new path")
         for suffix in _SIDECARS:   # a leftover sidecar of a deleted journal: not ours to mix in
             if Path(f"{self.path}{suffix}").exists():
-                raise FileExistsError(f"{self.path}{suffix} already exists (left by a journal that was "
+                raise JournalExistsError(f"{self.path}{suffix} already exists (left by a journal that was "
                                       "deleted without it); remove it or choose a new path")
         self._db = sqlite3.connect(str(self.path), isolation_level="DEFERRED", check_same_thread=False)
         try:

@@ -139,10 +139,17 @@ def test_a_killed_journal_reads_as_unknown_end_and_its_copy_without_the_wal_says
     assert _sidecars(copy) == []
 
 
-def test_a_writer_refuses_a_path_whose_sidecars_remain(tmp_path):
+def test_a_writer_refuses_a_path_whose_sidecars_remain_with_a_typed_error(tmp_path):
+    from semgpbd.errors import SemgpbdError
+
     p = tmp_path / "s.journal"
     (tmp_path / "s.journal-wal").write_bytes(b"")
-    with pytest.raises(FileExistsError, match="-wal"):
+    with pytest.raises(FileExistsError, match="-wal") as ei:
+        SessionJournal(p)
+    assert isinstance(ei.value, SemgpbdError)     # the CLI's one-line error, exit 2
+    (tmp_path / "s.journal-wal").unlink()
+    SessionJournal(p).close()
+    with pytest.raises(SemgpbdError, match="already exists"):
         SessionJournal(p)
 
 
