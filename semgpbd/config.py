@@ -251,8 +251,10 @@ def load_config(path: str | os.PathLike | None = None, profile: str | None = Non
         path = os.environ.get("SEMGPBD_CONFIG") or None
         if path is None and Path("semgpbd.toml").is_file():
             path = "semgpbd.toml"
+    profile_from = ""
     if profile is None:
         profile = os.environ.get("SEMGPBD_PROFILE") or None
+        profile_from = " ($SEMGPBD_PROFILE)" if profile else ""  # named in messages
     base = _default_data()
     file_data: dict[str, Any] = {}
     spath = None if path is None else str(path)
@@ -292,14 +294,14 @@ def load_config(path: str | os.PathLike | None = None, profile: str | None = Non
         if profile not in profiles:
             near = _nearest(profile, list(profiles))
             hint = f"; did you mean '{near}'?" if near else ""
-            raise ConfigError(f"profile '{profile}' is not defined in {_where(spath)}{hint} "
+            raise ConfigError(f"profile '{profile}' is not defined in {_where(spath)}{profile_from}{hint} "
                               f"(defined: {', '.join(sorted(profiles)) or 'none'})",
                               key=f"profiles.{profile}", path=spath, suggestion=near)
         merged = _merge(merged, profiles[profile])
     _check_devices_complete(merged, spath)
     sources = _sources_of({k: v for k, v in file_data.items() if k != "profiles"}, _where(spath))
     if profile is not None:
-        sources.update(_sources_of(profiles[profile], f"profile '{profile}' in {_where(spath)}"))
+        sources.update(_sources_of(profiles[profile], f"profile '{profile}'{profile_from} in {_where(spath)}"))
     cfg = Config(merged, spath, profile, tuple(sorted(profiles)), sources)
     config_schema.check(merged, cfg.source_of)
     return cfg

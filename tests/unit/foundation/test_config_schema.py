@@ -226,3 +226,21 @@ def test_the_readme_links_the_configuration_doc():
 
     readme = (Path(__file__).resolve().parents[3] / "README.md").read_text(encoding="utf-8")
     assert "(docs/configuration.md)" in readme
+
+
+def test_an_undefined_profile_from_the_environment_says_so(monkeypatch, tmp_path):
+    monkeypatch.setenv("SEMGPBD_PROFILE", "labb")
+    p = tmp_path / "lab.toml"
+    p.write_text("[profiles.lab.emg]\nmains_hz = 60\n", encoding="utf-8")
+    with pytest.raises(ConfigError) as ei:
+        load_config(str(p))
+    assert "$SEMGPBD_PROFILE" in str(ei.value) and "did you mean 'lab'" in str(ei.value)
+
+
+def test_values_of_a_profile_from_the_environment_name_it(monkeypatch, tmp_path):
+    monkeypatch.setenv("SEMGPBD_PROFILE", "lab")
+    p = tmp_path / "lab.toml"
+    p.write_text("[profiles.lab.replay]\nmax_force_n = 500.0\n", encoding="utf-8")
+    with pytest.raises(ConfigError) as ei:
+        load_config(str(p))
+    assert "profile 'lab' ($SEMGPBD_PROFILE)" in str(ei.value)
