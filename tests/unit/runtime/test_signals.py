@@ -114,3 +114,24 @@ def test_sighup_to_teach_closes_the_journal_as_interrupted_and_exits_129(tmp_pat
         assert r.end["text"] == "interrupted by signal SIGHUP"
         assert len(r.robot()["t"]) >= 50                  # what was taught is kept
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("P.")) == ["P.teach.journal"]
+
+
+def test_sigterm_to_monitor_exits_143_without_a_traceback(tmp_path):
+    """monitor streams the simulated armband (as fast as the CPU allows without a terminal) for
+    a simulated day; SIGTERM ends it through the normal cleanup. ~10 s (calibration first)."""
+    cal = tmp_path / "cal.json"
+    assert subprocess.run([sys.executable, "-m", "semgpbd.cli", "calibrate", "-q", "--out", str(cal)],
+                          capture_output=True, timeout=300).returncode == 0
+    proc = subprocess.Popen([sys.executable, "-m", "semgpbd.cli", "monitor", "--calibration", str(cal),
+                             "--seconds", "86400"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().startswith("monitoring")    # streaming now
+        proc.stdout.readline()
+        os.kill(proc.pid, signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err and "interrupted by signal SIGTERM" in err
