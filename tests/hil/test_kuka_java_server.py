@@ -246,3 +246,18 @@ def test_java_double_to_string_is_what_the_codec_reads(kuka_java_server, q6):
         assert w.ask(sp.STOP_DIRECT_SERVO_JOINTS) == "done"
     finally:
         w.close()
+
+
+def test_garbage_and_overlong_lines_are_ignored_and_the_next_command_works(kuka_java_server):
+    w = _kst.Wire(kuka_java_server.port)
+    try:
+        assert w.silent(b"\x00\xff\x07 garbage \x7f\n")
+        assert w.silent(b"sgState" + b"x" * 5000 + b"\n")           # longer than 2048 bytes: dropped whole
+        assert w.ask(b"jp_0.1_nan_0.0_0.0_0.0_0.0_0.0_\n") == "nak"   # not a number
+        assert w.ask(b"sgCiStart_1.0_\n") == "nak"                   # too few numbers
+        assert w.ask(b"sgCiStart_" + b"6000.0_" * 6 + b"0.7_" * 6 + b"10.0_\n") == "nak"   # over 5000 N/m
+        assert kuka_java_server.sim_state()["mode"] == "idle"
+        assert w.ask(sp.SG_VERSION) == "1_7_"
+        assert len(sp.parse_numbers(w.ask(sp.SG_STATE), sp.STATE_FIELDS)) == sp.STATE_FIELDS
+    finally:
+        w.close()
