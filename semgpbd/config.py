@@ -15,6 +15,7 @@ import copy
 import difflib
 import inspect
 import os
+import stat
 import tomllib
 import types
 import typing
@@ -30,6 +31,9 @@ from semgpbd.registry import KINDS
 __all__ = ["Config", "load_config", "default_config", "check_options"]
 
 _DEVICE_KEYS = {"backend": str, "kind": str, "options": dict}
+
+#: a config file larger than this is refused unread (a real one is a few kB)
+MAX_CONFIG_BYTES = 1 << 20
 
 
 def _default_data() -> dict[str, Any]:
@@ -261,7 +265,17 @@ def load_config(path: str | os.PathLike | None = None, profile: str | None = Non
     if spath is not None:
         try:
             with open(spath, "rb") as fh:
-                file_data = tomllib.load(fh)
+                st = os.fstat(fh.fileno())
+                if stat.S_ISDIR(st.st_mode):
+                    raise IsADirectoryError(spath)
+                if not stat.S_ISREG(st.st_mode):  # /dev/zero, a FIFO: never ends
+                    raise ConfigError(f"config file {spath} is not a regular file; pass a TOML file "
+                                      "to --config", path=spath)
+                text = fh.read(MAX_CONFIG_BYTES + 1)
+                if len(text) > MAX_CONFIG_BYTES:
+                    raise ConfigError(f"config file {spath} is too large (over {MAX_CONFIG_BYTES >> 20} "
+                                      "MiB); a semgpbd config is a few kB of TOML", path=spath)
+                file_data = tomllib.loads(text.decode("utf-8"))
         except FileNotFoundError:
             raise ConfigError(f"config file {spath} does not exist; pass an existing file to "
                               "--config or unset $SEMGPBD_CONFIG", path=spath) from None

@@ -72,6 +72,7 @@ BAD_CONFIG: dict[str, tuple[tuple[str, ...], str]] = {
     "missing config before the command": (("--config", "{tmp}/nonexistent.toml"), "does not exist"),
     "config is a directory": (("--config", "{adir}"), "is a directory"),
     "config is binary": (("--config", "{binary}"), "not UTF-8"),
+    "config is /dev/zero": (("--config", "/dev/zero"), "not a regular file"),
     "config is Latin-1": (("--config", "{latin1}"), "not UTF-8"),
     "config is not TOML": (("--config", "{notoml}"), "not valid TOML"),
     "config nan limit": (("--config", "{nan_toml}"), "replay.max_force_n"),

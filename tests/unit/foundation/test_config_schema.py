@@ -244,3 +244,16 @@ def test_values_of_a_profile_from_the_environment_name_it(monkeypatch, tmp_path)
     with pytest.raises(ConfigError) as ei:
         load_config(str(p))
     assert "profile 'lab' ($SEMGPBD_PROFILE)" in str(ei.value)
+
+
+@pytest.mark.parametrize("path", ["/dev/zero", "/dev/null"])
+def test_a_device_node_as_config_is_refused_without_reading_it(path):
+    with pytest.raises(ConfigError, match="not a regular file"):
+        load_config(path)
+
+
+def test_a_huge_config_file_is_refused(tmp_path):
+    p = tmp_path / "big.toml"
+    p.write_bytes(b"# " + b"x" * (2 << 20) + b"\n")
+    with pytest.raises(ConfigError, match="too large"):
+        load_config(str(p))
