@@ -28,6 +28,7 @@ from semgpbd_vibro.coin_serial import CoinSerialVibrotactile
 
 from hil_fixtures.coin_serial import CoinBraceletEmulator, CoinDeviceProgram, firmware_command
 from hil_fixtures.pytest_plugin import _emulators
+from hil_fixtures.waiting import wait_for
 
 ID = {"model": "coin-bracelet-emu", "firmware": "1.0.0", "serial": "EMU-0001"}
 FB2 = Pattern("FB#2", (Pulse(0.0, 0.25), Pulse(0.5, 0.25)))
@@ -284,3 +285,30 @@ def test_the_atmega328p_image_answers_like_the_emulator(make_coin_emulator_raw, 
         ours.close()
         theirs.close()
         end_program(proc)
+
+
+def test_the_atmega328p_image_times_the_pattern_on_its_own_clock(request, firmware_simavr):
+    """The motor compare register of the emulated MCU, in simulated time (CPU cycles): FB#2's
+    edges within a millisecond of 0, 250, 500, 750 ms (Timer0 millis + the scheduler on the
+    real image), then a continuous level."""
+    def make(**options):
+        return CoinDeviceProgram(firmware_simavr, trace=False, identity=False, reply_timeout=2.0, **options)
+    factory = _emulators(request, make, "coin firmware in simavr")
+    mk = next(factory)
+    try:
+        dev = mk()
+        with CoinSerialVibrotactile(url=dev.url, timeout=2.0) as motor:
+            motor.play(FB2)
+            # the emulated MCU may run slower than real time on a loaded machine (simavr
+            # emulates every cycle; here it got ~15 % of a core): wait for its clock, not ours
+            wait_for(lambda: len([lv for _, lv in dev.pwm if lv == 0]) >= 3, timeout=30.0)
+            motor.set_intensity(0.5)
+            wait_for(lambda: dev.pwm[-1][1] == 128, timeout=10.0)
+        wait_for(lambda: dev.pwm[-1][1] == 0, timeout=10.0)  # closing stops the motor
+        pwm = [(t, lv) for t, lv in dev.pwm if lv or t > 0.0][-6:]  # drop the reset's level 0
+        assert [lv for _, lv in pwm] == [255, 0, 255, 0, 128, 0], pwm
+        t0 = pwm[0][0]
+        for (t, _), want in zip(pwm, (0.0, 0.25, 0.5, 0.75)):
+            assert abs((t - t0) - want) <= 0.0015, f"edge at {t - t0:.4f} s of simulated time, want {want}: {pwm}"
+    finally:
+        next(factory, None)

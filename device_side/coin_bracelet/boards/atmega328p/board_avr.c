@@ -5,8 +5,9 @@
  *   UART0 (PD0 RX, PD1 TX) 8N1 at COIN_BAUD (115200): RX interrupt into a 64-byte ring,
  *     TX polled (a reply is at most 57 bytes, 5 ms at 115200).
  *   Timer0 CTC at 1 kHz: the millisecond counter.
- *   Timer2 phase-correct PWM on OC2B = PD3 (Arduino pin D3), 31.4 kHz (inaudible):
- *     the motor driver's input. Level 0 disconnects the compare output and holds PD3 low.
+ *   Timer2 fast PWM on OC2B = PD3 (Arduino pin D3), 62.5 kHz (inaudible): the motor
+ *     driver's input. Level 255 is constantly high; level 0 disconnects the compare output
+ *     and holds PD3 low (fast PWM at OCR 0 would still give a one-clock spike per period).
  *   Optional fault input (build with -DCOIN_FAULT_PIN_PD4): PD4 low = driver fault
  *     (MOTOR_FAULT), with the internal pull-up.                                [verify]
  *   Between interrupts the CPU idles (SLEEP_MODE_IDLE: timers and UART keep running).
@@ -85,6 +86,7 @@ static void board_pwm(void *ctx, uint8_t level)
     if (level == 0) {
         TCCR2A &= (uint8_t)~(1 << COM2B1); /* compare output off: a plain low pin, no glitch */
         PORTD &= (uint8_t)~(1 << PD3);
+        OCR2B = 0; /* not needed by the pin; keeps OCR2B = the level (simavr traces it) */
     } else {
         OCR2B = level;
         TCCR2A |= (1 << COM2B1);
@@ -108,8 +110,8 @@ static void board_init(void)
     DDRD &= (uint8_t)~(1 << PD4);
     PORTD |= (1 << PD4);
 #endif
-    /* Timer2: phase-correct PWM (WGM20), no prescaler: 16 MHz / 510 = 31.4 kHz */
-    TCCR2A = (1 << WGM20);
+    /* Timer2: fast PWM (WGM21:0 = 3, TOP 0xFF), no prescaler: 16 MHz / 256 = 62.5 kHz */
+    TCCR2A = (1 << WGM21) | (1 << WGM20);
     TCCR2B = (1 << CS20);
     OCR2B = 0;
     /* Timer0: CTC, /64, OCR0A 249: 16 MHz / 64 / 250 = 1 kHz */
