@@ -622,8 +622,7 @@ class KukaSunriseEmulator(TcpEmulator[SunriseEvent]):
             self._hold()
             self._close_conn()
             return (), []
-        if name.startswith("pin") or name.startswith("getPin") or name.startswith("jp") \
-                or name.startswith("DcSe") or name.startswith("Torques"):
+        if name.startswith(("pin", "getPin", "jp", "DcSe", "Torques", "sg")):
             self.unknown_commands += 1              # a prefix KST takes but no command it answers
             return (), []
         self.unsupported_commands += 1              # a KST command the emulator does not model

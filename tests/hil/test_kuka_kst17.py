@@ -155,3 +155,10 @@ def test_a_bare_cr_ends_a_line(kuka_sunrise, wire, end):
     wire.send(b"sgVersion" + end)
     assert wire.read() == "1_7_"
     assert kuka_sunrise.unknown_commands == 0
+
+
+def test_unknown_commands_get_no_reply_not_even_with_a_known_prefix(kuka_sunrise, wire):
+    for line in (b"sgNoSuch_1.0_\n", b"noSuchCommand\n", b"Eef_nothing\n", b"jpNoSuch_1.0_\n", b"pin9on\n"):
+        assert wire.silent(line, 0.15), line
+    assert kuka_sunrise.unknown_commands == 5 and kuka_sunrise.unsupported_commands == 0
+    assert wire.ask(sp.SG_VERSION) == "1_7_"
