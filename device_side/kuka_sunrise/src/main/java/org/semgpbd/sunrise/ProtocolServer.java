@@ -178,7 +178,11 @@ public final class ProtocolServer {
                     try {
                         robot.servoCycle();
                     } catch (RobotException e) {
+                        holdOnMain();           // the servo failed: stop and hold, keep serving
+                        event("servoCycle", null, "hold: " + e.getMessage());
+                    } catch (RuntimeException e) {
                         holdOnMain();
+                        event("servoCycle", null, "hold: " + e);
                     }
                 }
             }
