@@ -18,6 +18,7 @@ from typing import Callable
 
 import numpy as np
 
+from semgpbd.checks import check_finite
 from semgpbd.clock import Clock
 from semgpbd.drivers.arm import ArmMode, Pose, RobotArm
 from semgpbd.drivers.gripper import Gripper
@@ -30,6 +31,9 @@ from semgpbd.pbd.safety import SPEED_WINDOW, GripperSettings, SafetyLimits
 __all__ = ["SafetyLimits", "GripperSettings", "ReplayResult", "run_replay", "approach"]
 
 StiffnessFn = Callable[[float], tuple[np.ndarray, np.ndarray]]
+
+#: the fastest straight-line approach to a program's start (m/s): a slow, stiff move
+APPROACH_MAX_SPEED_M_S = 0.25
 
 
 
@@ -220,7 +224,14 @@ def approach(program: Program, arm: RobotArm, clock: Clock, *, stiffness_for: St
     the distance travelled (m). Nothing moves when already there. The same ``limits`` as the
     replay's hold: a start outside the workspace is refused before anything moves, and the
     contact force, TCP speed and workspace are checked on every tick (:class:`SafetyStop`,
-    whose ``result`` has ``ticks`` 0)."""
+    whose ``result`` has ``ticks`` 0). Its own arguments are checked first (ValueError):
+    ``speed_m_s`` in (0, :data:`APPROACH_MAX_SPEED_M_S`], ``rate_hz`` in [1, 10000],
+    ``settle_s`` in [0, 60], ``tolerance_m`` in [0, 0.1]."""
+    if not (0.0 < speed_m_s <= APPROACH_MAX_SPEED_M_S):  # fails closed on NaN
+        raise ValueError(f"approach speed_m_s must be a number in (0, {APPROACH_MAX_SPEED_M_S}] m/s, got {speed_m_s!r}")
+    check_finite("approach rate_hz (Hz)", rate_hz, 1.0, 10_000.0)
+    check_finite("approach settle_s (s)", settle_s, 0.0, 60.0)
+    check_finite("approach tolerance_m (m)", tolerance_m, 0.0, 0.1)
     arm.set_mode(ArmMode.REPLAY)
     dt = 1.0 / rate_hz
     watch = _Watch(arm, stiffness_for, limits, ReplayResult(), dt)

@@ -152,3 +152,13 @@ def test_franka_stiffness_check_fails_closed_on_a_nan_limit():
     with pytest.raises(ValueError, match=r"stiffness\[x\]"):
         FrankaArm._check_stiffness(fake, np.array([100.0, 100, 100, 10, 10, 10]))
     FrankaArm._check_stiffness(SimpleNamespace(_max_k=np.full(6, 5000.0)), np.full(6, 100.0))  # a pass
+
+
+@pytest.mark.parametrize("kw", [{"speed_m_s": NAN}, {"speed_m_s": -0.05}, {"speed_m_s": 0.0}, {"speed_m_s": 5.0},
+                                {"rate_hz": NAN}, {"rate_hz": 0.0}, {"settle_s": -1.0}, {"settle_s": INF},
+                                {"tolerance_m": NAN}, {"tolerance_m": -0.001}], ids=repr)
+def test_approach_refuses_bad_arguments_before_moving(rig, doubles, kw):
+    rig.arm.pos = np.array([0.5, 0.0, 0.4])
+    with pytest.raises(ValueError, match=next(iter(kw))):
+        approach(doubles.descent(), rig.arm, rig.clock, stiffness_for=doubles.stiffness, **kw)
+    assert rig.arm.commands == [] and rig.arm.mode.value == "kinesthetic"
