@@ -1,8 +1,9 @@
 """Wire protocol of the coin-motor bracelet (seeds 000/001), pure encode/decode functions.
 
-The bracelet is custom electronics (protocols.md §8): this module *defines* its serial
-command set, so the firmware can be written from this docstring alone. Nothing here does I/O;
-every decoding failure raises :class:`semgpbd.errors.ProtocolError`.
+The bracelet is custom electronics (docs/protocols/coin-bracelet.md): this module *defines*
+its serial command set, so the firmware can be written from this docstring alone (ours is
+``device_side/coin_bracelet``). Nothing here does I/O; every decoding failure raises
+:class:`semgpbd.errors.ProtocolError`.
 
 Link
 ----

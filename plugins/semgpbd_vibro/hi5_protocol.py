@@ -2,9 +2,9 @@
 
 The Noitom Hi5 glove's vibration motor has no public wire protocol: the vendor SDK
 (Windows/Unity) offers ``EnableLeftVibration(ms)`` / ``EnableRightVibration(ms)`` and the
-motor takes at most one command per second (seed 002 §2.4; protocols.md §8). A small bridge
-process on the Windows PC that holds the dongle serves this protocol and calls the SDK. This
-docstring is the bridge's specification; nothing here does I/O, and every decoding failure
+motor takes at most one command per second (seed 002 §2.4; docs/protocols/hi5-bridge.md). A
+small bridge process on the Windows PC that holds the dongle serves this protocol and calls the
+SDK (ours is ``device_side/hi5_bridge``). This docstring is the bridge's specification; nothing here does I/O, and every decoding failure
 raises :class:`semgpbd.errors.ProtocolError`.
 
 Link
