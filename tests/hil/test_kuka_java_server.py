@@ -231,18 +231,18 @@ def test_a_timed_out_ptp_is_ended_by_the_way_back_to_the_mode(kuka_java_server, 
     assert abs(hil_guard.call(arm.state, limit_s=5.0).q[0] - q0[0]) < 0.9      # the PTP did not go on
 
 
-@pytest.mark.parametrize("q6", [1.0e-4, 0.001, 1.0e-7, 0.1, 1.2345678901234567, -0.0, 2.0 / 3.0, -1.5e-3])
-def test_java_double_to_string_is_what_the_codec_reads(kuka_java_server, q6):
+def test_java_double_to_string_is_what_the_codec_reads(kuka_java_server):
     """Numbers written by the JVM's Double.toString (not by our Python formatter) parse back to
     the same double; where the JDK writes the shortest form, the text is format_number's."""
     w = _kst.Wire(kuka_java_server.port)
     try:
         assert w.ask(sp.START_DIRECT_SERVO_JOINTS) == "done"
-        q = [0.0, 0.5, 0.0, -1.5, 0.0, 1.0, q6]
-        line = w.ask(sp.encode_jp_query(q, "joints"))                 # jpJP_: the joints back, as Java writes them
-        assert sp.parse_numbers(line, 7) == tuple(q)
-        text = line.split("_")[6]
-        assert float(text) == q6 and (text == sp.format_number(q6) or len(text) > len(sp.format_number(q6)))
+        for q6 in (1.0e-4, 0.001, 1.0e-7, 0.1, 1.2345678901234567, -0.0, 2.0 / 3.0, -1.5e-3, 1.0e-300):
+            q = [0.0, 0.5, 0.0, -1.5, 0.0, 1.0, q6]
+            line = w.ask(sp.encode_jp_query(q, "joints"))             # jpJP_: the joints back, as Java writes them
+            assert sp.parse_numbers(line, 7) == tuple(q), line
+            text = line.split("_")[6]
+            assert float(text) == q6 and (text == sp.format_number(q6) or len(text) > len(sp.format_number(q6)))
         assert w.ask(sp.STOP_DIRECT_SERVO_JOINTS) == "done"
     finally:
         w.close()
