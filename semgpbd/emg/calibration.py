@@ -53,7 +53,7 @@ _NMF_RATE_HZ = 100.0
 #: onset of the first stiffened phase is not yet "the stiffening held" of seed 001 eq. 7
 _STIFF_ONSET_S = 0.2
 #: the other country's hum counts only once it holds at least this share of a channel's power
-_OTHER_MAINS_FLOOR = 0.005
+_OTHER_MAINS_FLOOR = 0.01
 #: the gates, in the order a refusal names them (most fundamental first)
 GATE_NAMES = ("flat", "stuck", "clipping", "mains_only", "mains_country", "stiff_ratio",
               "synergy_cosine", "extensor_falls", "flexor_rises", "relaxed_cc", "repeatability",
@@ -62,7 +62,7 @@ GRADES = ("good", "usable", "refused")
 #: the level of each gate's figure at which the calibration counts as good rather than only
 #: usable (fixed; the refusal thresholds are the configurable ones, CalibrationSettings)
 GOOD_LEVELS = {"flat": 2.0, "stuck": 0.1, "clipping": 0.0, "mains_only": 0.5,
-               "mains_country": 1.0, "stiff_ratio": 3.0, "synergy_cosine": 0.8,
+               "mains_country": 1.0, "stiff_ratio": 2.5, "synergy_cosine": 0.8,
                "extensor_falls": -0.4, "flexor_rises": 0.4, "relaxed_cc": 0.08,
                "repeatability": 0.25, "vaf": 0.85}
 
@@ -379,24 +379,28 @@ def _mask(t: np.ndarray, phases: Sequence[Phase], pred, tail_only: bool = False)
 
 
 def _hum_share(col: np.ndarray, sample_rate: float, mains_hz: float) -> float:
-    """Share of the DC-free power of ``col`` in *peaks* at ``mains_hz`` and its harmonics.
+    """Share of the DC-free power of ``col`` in the *lines* at ``mains_hz`` and its 3rd and
+    5th harmonics (mains distortion is mostly odd).
 
-    Unlike :func:`_mains_share` the broadband EMG under the ±2 Hz bands is subtracted (the
-    median of the bins 3–10 Hz either side, summed with its sign over the harmonics so the
-    estimate is unbiased), so EMG without hum gives ≈ 0 at 50 and at 60 Hz.
+    Unlike :func:`_mains_share` the broadband EMG under a line is subtracted (the median of
+    the bins 2–6 Hz either side, summed with its sign so the estimate is unbiased), on a
+    0.25 Hz grid where a line of the grid's ±0.01 Hz stands far above the EMG in its bin: EMG
+    without hum gives ≈ 0 at 50 and at 60 Hz.
     """
     import scipy.signal as ss
 
-    nper = int(min(col.shape[0], max(64, round(sample_rate))))
+    nper = int(min(col.shape[0], max(64, round(4.0 * sample_rate))))
     f, pxx = ss.welch(col, fs=sample_rate, nperseg=nper, detrend="constant")
     total = float(pxx[f > 0].sum())
     if total <= 0:
         return 0.0
     excess = 0.0
-    for h in range(1, int((sample_rate / 2 - 10.0) // mains_hz) + 1):
+    for h in (1, 3, 5):
         f0 = h * mains_hz
-        near = np.abs(f - f0) <= 2.0
-        ring = (np.abs(f - f0) >= 3.0) & (np.abs(f - f0) <= 10.0)
+        if f0 + 6.0 >= sample_rate / 2:
+            break
+        near = np.abs(f - f0) <= 0.5
+        ring = (np.abs(f - f0) >= 2.0) & (np.abs(f - f0) <= 6.0)
         if near.any() and ring.any():
             excess += float(pxx[near].sum() - np.median(pxx[ring]) * near.sum())
     return max(0.0, excess) / total

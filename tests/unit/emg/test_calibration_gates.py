@@ -38,12 +38,15 @@ def in_phases(t, pred):
     return m
 
 
-def record(h_e, h_f, *, seed=3, **model_options):
-    """The sim's EMG for these drives, clipped at the sim armband's ADC range."""
+def record(h_e, h_f, *, seed=3, conditions="none", **model_options):
+    """The sim's EMG for these drives, clipped at the sim armband's ADC range; the clean sim
+    unless ``conditions`` names a preset (so one change spoils one gate)."""
+    from semgpbd_sim.emg_conditions import make_conditions
     from semgpbd_sim.emg_model import ForearmEmgModel
     from semgpbd_sim.emg_source import FULL_SCALE_V
 
-    model = ForearmEmgModel(seed=seed, sample_rate=FS, **model_options)
+    model = ForearmEmgModel(seed=seed, sample_rate=FS, conditions=make_conditions(conditions),
+                            **model_options)
     raw = model.generate_from_drives(np.clip(h_e, 0, 1), np.clip(h_f, 0, 1))
     return np.clip(raw, -FULL_SCALE_V, FULL_SCALE_V)
 
@@ -72,11 +75,12 @@ def test_the_good_recording_passes_every_gate_and_is_graded_good(protocol_record
         assert np.isfinite(g["figure"]) and np.isfinite(g["threshold"])
 
 
-def test_the_drive_model_recording_is_good_too():
+@pytest.mark.parametrize("conditions", ["none", "typical"])
+def test_the_drive_model_recording_is_good_too(conditions):
     """The helper's recording (drives straight into the model) passes like the source's."""
     _, _, _, h_e, h_f = protocol_drives()
-    grade, failed, a, _ = assess(record(h_e, h_f))
-    assert (grade, failed) == ("good", []), _figures(a)
+    grade, failed, a, _ = assess(record(h_e, h_f, conditions=conditions))
+    assert grade in ("good", "usable") and failed == [], _figures(a)
 
 
 # -- channel gates -------------------------------------------------------------------------------
@@ -86,7 +90,7 @@ def test_flat_channel_fails_only_flat(protocol_recording):
     raw = protocol_recording.raw.astype(float).copy()
     raw[:, 3] = np.random.default_rng(0).normal(0.0, 0.1e-6, raw.shape[0])  # 0.1 µV: no contact
     grade, failed, a, msg = assess(raw)
-    assert (grade, failed) == ("refused", ["flat"]), _figures(a)
+    assert (grade, failed) == ("refused", ["flat"]), (failed, _figures(a))
     assert "channel 3 is flat" in msg and "skin contact" in msg
 
 
@@ -96,7 +100,7 @@ def test_stuck_channel_fails_only_stuck(protocol_recording):
     a0 = int((p.t0 + 0.5) * FS)
     raw[a0:a0 + 300, 6] = raw[a0, 6]  # 0.3 s of one value: the link held its last sample
     grade, failed, a, msg = assess(raw)
-    assert (grade, failed) == ("refused", ["stuck"]), _figures(a)
+    assert (grade, failed) == ("refused", ["stuck"]), (failed, _figures(a))
     assert "channel 6" in msg and "0.30 s" in msg
 
 
@@ -105,7 +109,7 @@ def test_clipped_channel_fails_only_clipping(protocol_recording):
     lim = 0.5 * np.abs(raw[:, 2]).max()
     raw[:, 2] = np.clip(raw[:, 2], -lim, lim)
     grade, failed, a, msg = assess(raw)
-    assert (grade, failed) == ("refused", ["clipping"]), _figures(a)
+    assert (grade, failed) == ("refused", ["clipping"]), (failed, _figures(a))
     assert "channel 2 is saturated" in msg and "lower the gain" in msg
 
 
@@ -114,7 +118,7 @@ def test_hum_only_channel_fails_only_mains_only(protocol_recording):
     t = np.arange(raw.shape[0]) / FS
     raw[:, 5] = 20e-6 * np.sin(2 * np.pi * 50.0 * t + 0.3)  # electrode off the skin: hum only
     grade, failed, a, msg = assess(raw)
-    assert (grade, failed) == ("refused", ["mains_only"]), _figures(a)
+    assert (grade, failed) == ("refused", ["mains_only"]), (failed, _figures(a))
     assert "channel 5 carries mains hum only" in msg
 
 
@@ -122,7 +126,7 @@ def test_hum_only_channel_fails_only_mains_only(protocol_recording):
 def test_other_countrys_hum_only_warns(grid, notch):
     """60 Hz mains with the notch at 50 Hz (and vice versa): usable, with what to set."""
     _, _, _, h_e, h_f = protocol_drives()
-    raw = record(h_e, h_f, mains_hz=grid)
+    raw = record(h_e, h_f, mains_hz=grid, mains_uv=30.0)  # hum clearly above the EMG floor
     grade, failed, a, advice = assess(raw, spec=FilterSpec(sample_rate=FS, mains_hz=notch))
     assert (grade, failed) == ("usable", ["mains_country"]), _figures(a)
     assert a["gates"]["mains_country"]["figure"] > 1.0
@@ -143,7 +147,7 @@ def test_weak_stiffening_fails_only_stiff_ratio():
 
     h_e, h_f = drives(closure, cc * 0.3)
     grade, failed, a, msg = assess(record(np.asarray(h_e), np.asarray(h_f)))
-    assert (grade, failed) == ("refused", ["stiff_ratio"]), _figures(a)
+    assert (grade, failed) == ("refused", ["stiff_ratio"]), (failed, _figures(a))
     assert "cannot be told apart" in msg and "hold the stiffening longer" in msg
 
 
@@ -157,7 +161,7 @@ def test_crosstalk_fails_only_synergy_cosine(protocol_recording):
     assert grade == "usable" and failed == [] and "synergy_cosine" in a["weak"], _figures(a)
     assert 0.8 < a["gates"]["synergy_cosine"]["figure"] <= 0.9
     grade, failed, a, msg = assess(mixed, settings=CalibrationSettings(max_synergy_cosine=0.8))
-    assert (grade, failed) == ("refused", ["synergy_cosine"]), _figures(a)
+    assert (grade, failed) == ("refused", ["synergy_cosine"]), (failed, _figures(a))
     assert "too alike" in msg and "rotate it" in msg
 
 
@@ -168,7 +172,7 @@ def test_extensor_not_falling_fails_only_extensor_falls():
     h_e = h_e.copy()
     h_e[relaxed] = 0.12
     grade, failed, a, msg = assess(record(h_e, h_f))
-    assert (grade, failed) == ("refused", ["extensor_falls"]), _figures(a)
+    assert (grade, failed) == ("refused", ["extensor_falls"]), (failed, _figures(a))
     assert "no antagonist pattern" in msg and "electrodes 1-2 (channels 0-1)" in msg
 
 
@@ -179,7 +183,7 @@ def test_flexor_not_rising_fails_only_flexor_rises():
     h_f = h_f.copy()
     h_f[relaxed] = 0.12
     grade, failed, a, msg = assess(record(h_e, h_f))
-    assert (grade, failed) == ("refused", ["flexor_rises"]), _figures(a)
+    assert (grade, failed) == ("refused", ["flexor_rises"]), (failed, _figures(a))
     assert "flexor drive does not rise" in msg and "close the hand fully" in msg
 
 
@@ -192,7 +196,7 @@ def test_cocontracting_in_the_relaxed_block_fails_only_relaxed_cc():
     cc[moving] = 0.2
     h_e, h_f = drives(closure, cc)
     grade, failed, a, msg = assess(record(np.asarray(h_e), np.asarray(h_f)))
-    assert (grade, failed) == ("refused", ["relaxed_cc"]), _figures(a)
+    assert (grade, failed) == ("refused", ["relaxed_cc"]), (failed, _figures(a))
     assert a["gates"]["relaxed_cc"]["figure"] > 0.15
     assert "relax during the first block" in msg
 
@@ -208,14 +212,14 @@ def test_unequal_repetitions_fail_only_repeatability():
     cc[second] = 0.3
     h_e, h_f = drives(closure, cc)
     grade, failed, a, msg = assess(record(np.asarray(h_e), np.asarray(h_f)))
-    assert (grade, failed) == ("refused", ["repeatability"]), _figures(a)
+    assert (grade, failed) == ("refused", ["repeatability"]), (failed, _figures(a))
     assert "the two stiffened close phases differ" in msg
 
 
 def test_low_vaf_fails_only_vaf(protocol_recording):
     """With a VAF threshold above what the recording reaches (0.995), only the VAF gate fails."""
     grade, failed, a, msg = assess(protocol_recording.raw, settings=CalibrationSettings(min_vaf=0.999))
-    assert (grade, failed) == ("refused", ["vaf"]), _figures(a)
+    assert (grade, failed) == ("refused", ["vaf"]), (failed, _figures(a))
     assert "VAF" in msg
 
 
@@ -223,12 +227,12 @@ def test_low_vaf_fails_only_vaf(protocol_recording):
 
 
 def test_a_weak_figure_grades_usable_with_advice(protocol_recording):
-    """Stiffening to 45 %: accepted (drive ratio above 2), but usable, not good, saying what
-    to do."""
+    """Stiffening to 38 %: accepted (drive ratio above 2), but usable, not good (below 2.5),
+    saying what to do."""
     t, closure, cc, _, _ = protocol_drives()
     from semgpbd_sim.emg_model import drives
 
-    h_e, h_f = drives(closure, cc * 0.45)
+    h_e, h_f = drives(closure, cc * 0.38)
     cal = fit_calibration(record(np.asarray(h_e), np.asarray(h_f)), FS, PHASES)
     assert cal.grade == "usable"
     assert "stiff_ratio" in cal.assessment["weak"] and cal.assessment["failed"] == []

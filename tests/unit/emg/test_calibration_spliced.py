@@ -55,13 +55,14 @@ CASES = [("FDS alone", "FDS", "flex"), ("EDC alone", "EDC", "ext"),
 
 
 @pytest.mark.parametrize("label,muscle,group", CASES, ids=[c[0] for c in CASES])
-@pytest.mark.parametrize("seed", [0, 1])
-def test_spliced_single_muscle_recording_is_refused(label, muscle, group, seed):
+@pytest.mark.parametrize("seed,conditions", [(0, "none"), (1, "none"), (0, "typical")])
+def test_spliced_single_muscle_recording_is_refused(label, muscle, group, seed, conditions):
+    from semgpbd_sim.emg_conditions import make_conditions
     from semgpbd_sim.emg_model import FOREARM_MUSCLES, ForearmEmgModel
 
     # little mains: the channels away from the one muscle must not be refused as hum-only,
     # the point is the missing antagonist
-    model = ForearmEmgModel(seed=seed, sample_rate=FS, mains_uv=0.5,
+    model = ForearmEmgModel(seed=seed, sample_rate=FS, mains_uv=0.5, conditions=make_conditions(conditions),
                             muscles=_one_muscle(muscle) if muscle else FOREARM_MUSCLES)
     raw, phases = _spliced(model, group)
     with pytest.raises(CalibrationRefused) as info:
@@ -77,24 +78,29 @@ def test_spliced_single_muscle_recording_is_refused(label, muscle, group, seed):
     assert isinstance(info.value, CalibrationError)
 
 
-def test_the_same_pieces_from_both_muscle_groups_still_calibrate():
+@pytest.mark.parametrize("conditions", ["none", "typical"])
+def test_the_same_pieces_from_both_muscle_groups_still_calibrate(conditions):
     """Control: the splice itself (ramps, plateaus, cuts) is not what is refused — the same
     pieces with the flexors ramping on closing and the extensors on opening, both on the
     plateau, calibrate."""
+    from semgpbd_sim.emg_conditions import make_conditions
     from semgpbd_sim.emg_model import ForearmEmgModel
     from semgpbd_sim.emg_source import FULL_SCALE_V
 
-    model = ForearmEmgModel(seed=0, sample_rate=FS, mains_uv=0.5)
+    model = ForearmEmgModel(seed=0, sample_rate=FS, mains_uv=0.5, conditions=make_conditions(conditions))
     phases = CalibrationProtocol().phases()
     he, hf = [], []
     for p in phases:
         n = int(round(p.t1 * FS)) - int(round(p.t0 * FS))
         if p.block == "stiff" and p.action != "rest":
             e = f = np.full(n, 0.9)
-        elif p.action == "close":
-            f, e = np.linspace(0.02, 0.3, n), np.linspace(0.25, 0.02, n)
-        elif p.action == "open":
-            f, e = np.linspace(0.3, 0.02, n), np.linspace(0.02, 0.25, n)
+        elif p.action in ("close", "open"):
+            # one muscle group lets go over the first 30 % of the phase, then the other ramps
+            # up: antagonists alternate, they do not co-contract mid-motion
+            let_go = np.clip(1.0 - np.arange(n) / (0.3 * n), 0.0, 1.0)
+            ramp = np.clip((np.arange(n) - 0.3 * n) / (0.7 * n), 0.0, 1.0)
+            up, down = 0.02 + ramp * (0.3 - 0.02), 0.02 + let_go * (0.25 - 0.02)
+            f, e = (up, down) if p.action == "close" else (0.02 + let_go * 0.28, 0.02 + ramp * 0.23)
         else:
             f, e = np.full(n, 0.02), np.full(n, 0.25)
         he.append(e)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from semgpbd.config import default_config
+from semgpbd.emg.calibration import fit_calibration
 from semgpbd.emg.estimator import EmgPipeline
 from semgpbd.emg.notch_highpass_rms import FilterSpec, StreamingEmgFilter
 
@@ -19,13 +20,13 @@ SEED_RMS_WINDOW_S = 0.2
 FS = 1000.0
 
 
-def _levels(calibration, levels, closures, *, seconds=2.0, settle_s=0.5, seed=3):
+def _levels(calibration, levels, closures, *, seconds=2.0, settle_s=0.5, seed=3, conditions="none"):
     """Median estimated CC per (level, closure) held for ``seconds`` (after ``settle_s``)."""
     from semgpbd_sim.emg_source import SimEmgSource
 
     pipe = EmgPipeline(calibration)
     out = {}
-    with SimEmgSource(seed=seed, script="idle", chunk_size=50) as emg:
+    with SimEmgSource(seed=seed, script="idle", chunk_size=50, conditions=conditions) as emg:
         emg.start()
         for cc in levels:
             for c in closures:
@@ -63,8 +64,13 @@ CLOSURES = (0.25, 0.75)
 
 
 @pytest.fixture(scope="module")
-def held_levels(calibration):
-    return _levels(calibration, LEVELS, CLOSURES)
+def held_levels(make_protocol):
+    """Calibrated on the clean sim (``conditions = "none"``), then every level held: this is the
+    calibration's scale; what the real-world conditions add to the error is the robustness
+    battery's (``semgpbd demo robustness``)."""
+    rec = make_protocol(seed=3, conditions="none")
+    cal = fit_calibration(rec.raw, rec.sample_rate, rec.phases)
+    return _levels(cal, LEVELS, CLOSURES)
 
 
 def test_cc_scale_matches_the_emg_amplitude_of_the_command(held_levels):
@@ -74,7 +80,9 @@ def test_cc_scale_matches_the_emg_amplitude_of_the_command(held_levels):
     a commanded 0.5 up)."""
     from semgpbd_sim.emg_model import ForearmEmgModel
 
-    model = ForearmEmgModel(seed=3)
+    from semgpbd_sim.emg_conditions import make_conditions
+
+    model = ForearmEmgModel(seed=3, conditions=make_conditions("none"))
     err = {k: v - _amplitude_level(model, *k) for k, v in held_levels.items()}
     worst = max(err, key=lambda k: abs(err[k]))
     assert abs(err[worst]) <= 0.05, (f"CC {held_levels[worst]:.3f} at commanded {worst[0]} "
