@@ -17,6 +17,7 @@ from typing import Any, Callable
 
 from semgpbd.config import Config, load_config
 from semgpbd.runtime.output_paths import check_output_dir, check_output_file
+from semgpbd.runtime.input_files import check_input_file
 from semgpbd.runtime.preopen import check_roles
 from semgpbd.errors import ConfigError, SemgpbdError
 
@@ -225,6 +226,7 @@ def cmd_monitor(args) -> int:
     from semgpbd.storage.calibration_file import load_calibration
 
     cfg = _config(args)
+    check_input_file(args.calibration, "calibration")
     cal = load_calibration(args.calibration)
     check_roles(cfg, ["emg"] if args.no_feedback else ["emg", "vibrotactile"])
     _check_armband_fits(cfg, cal, args.calibration)  # before any device opens (item 8)
@@ -309,6 +311,7 @@ def cmd_stream(args) -> int:
         with semgpbd.open_device("emg", cfg, **overrides) as emg:
             session = None
             if args.calibration:
+                check_input_file(args.calibration, "calibration")
                 cal = load_calibration(args.calibration)
                 if (cal.channels, cal.sample_rate) != (emg.channels, emg.sample_rate):
                     raise SemgpbdError(
@@ -427,6 +430,7 @@ def _calibration_for(cfg: Config, path: str, say) -> "Any":
     from semgpbd.runtime.devices import is_simulated
     from semgpbd.storage.calibration_file import load_calibration
 
+    check_input_file(path, "calibration")
     if Path(path).exists() or not is_simulated(cfg, "emg"):
         return load_calibration(path)
     import semgpbd
@@ -573,6 +577,7 @@ def cmd_replay(args) -> int:
     check_output_file(args.journal or journal_path_for(args.program, "replay"), "--journal")
     check_roles(cfg, ["arm", "gripper"])
     say = _progress(args)
+    check_input_file(args.program, "program")
     program = load_program(args.program)
     if args.compliance != "program":
         program = program.with_compliance(1.0 if args.compliance == "high" else 0.0)

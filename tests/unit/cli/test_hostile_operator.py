@@ -162,6 +162,12 @@ BAD_COMMAND: dict[str, Row] = {
     "monitor calibration missing": Row(("monitor", "--calibration", "{missing}"), "does not exist"),
     "monitor calibration empty": Row(("monitor", "--calibration", "{empty}"), "not valid JSON"),
     "monitor calibration is a directory": Row(("monitor", "--calibration", "{adir}"), "{adir}"),
+    "monitor calibration is /dev/zero": Row(("monitor", "--calibration", "/dev/zero"), "not a regular file"),
+    "teach calibration is /dev/zero": Row(("teach", "--out", "{tmp}/t.json", "--calibration", "/dev/zero"),
+                                          "not a regular file"),
+    "replay program is /dev/zero": Row(("replay", "/dev/zero", "--journal", "{tmp}/r.journal"),
+                                       "not a regular file"),
+    "replay program is a directory": Row(("replay", "{adir}", "--journal", "{tmp}/r.journal"), "directory"),
     "report of an empty file": Row(("report", "{empty}", "--out", "{tmp}/rep"), "{empty}"),
     "report of nothing there": Row(("report", "{missing}", "--out", "{tmp}/rep"), "does not exist"),
     # item 11 and other usage errors
