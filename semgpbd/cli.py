@@ -302,6 +302,10 @@ def cmd_stream(args) -> int:
     cfg = _config(args)
     say = _progress(args)
     kind, backend, _ = cfg.device("emg")
+    check_roles(cfg, ["emg"])
+    if args.calibration:  # before the armband opens; checked again on the open stream below
+        check_input_file(args.calibration, "calibration")
+        _check_armband_fits(cfg, load_calibration(args.calibration), args.calibration)
     overrides = _sim_options(cfg, "emg")
     if backend == "sim":
         overrides["realtime"] = True  # a stream is paced like the armband it stands for

@@ -139,6 +139,8 @@ BAD_COMMAND: dict[str, Row] = {
     "monitor calibration of 6 channels": Row(("monitor", "--calibration", "{cal6}"), "6 channels"),
     "monitor calibration at another rate": Row(("monitor", "--calibration", "{cal8}", "--set",
                                                 "devices.emg.options.sample_rate=500"), "500 Hz"),
+    "stream calibration of 6 channels": Row(("stream", "--seconds", "0.1", "--calibration", "{cal6}"),
+                                            "6 channels"),
     "teach calibration of 6 channels": Row(("teach", "--out", "{tmp}/t.json", "--calibration", "{cal6}"),
                                            "6 channels"),
     "teach calibration at another rate": Row(("teach", "--out", "{tmp}/t.json", "--calibration", "{cal8}",
