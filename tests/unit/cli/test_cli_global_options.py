@@ -36,7 +36,8 @@ GLOBALS = ["--config", "lab.toml", "--profile", "careful", "--set", "replay.max_
 
 def test_the_known_commands_are_all_there():
     assert {"devices", "calibrate", "monitor", "stream", "demo", "teach", "replay", "report",
-            "bench", "config"} <= set(COMMANDS)
+            "bench", "config", "program"} <= set(COMMANDS)
+    assert set(LOADS_CONFIG) == set(COMMANDS), "a new command: say how it gets to its config"
 
 
 @pytest.mark.parametrize("cmd", COMMANDS)
@@ -73,7 +74,7 @@ def test_conflicting_config_or_profile_in_both_places_is_a_usage_error(opt, caps
 LOADS_CONFIG = {
     "devices": [], "calibrate": [], "monitor": [], "stream": ["--seconds", "0.1"],
     "demo": ["cc-sim"], "teach": [], "replay": ["P.json"], "report": ["S"], "bench": ["--quick"],
-    "config": [],
+    "config": [], "program": ["--from-journal", "J.teach.journal"],
 }
 
 

@@ -64,6 +64,7 @@ COMMANDS = {
     "teach": ("teach", "--out", "{tmp}/t.json", "--calibration", "{cal8}", "--max-seconds", "1"),
     "replay": ("replay", "{prog}", "--journal", "{tmp}/r.journal"),
     "report": ("report", "{tmp}", "--out", "{tmp}/rep"), "bench": ("bench", "--quick"),
+    "program": ("program", "--from-journal", "{tmp}/x.teach.journal", "--out", "{tmp}/p2.json"),
     "config": ("config",),
 }
 
