@@ -1,8 +1,8 @@
 """Wire protocol of a KUKA Sunrise TCP text server in the style of the KUKA Sunrise Toolbox
 (KST), plus the semgpbd extensions: pure encode/decode functions, no I/O.
 
-Sources: docs/protocols/kuka-sunrise.md (the KST 1.7 LTS facts this relies on); Modi1987/KST-Kuka-Sunrise-Toolbox,
-``KUKA_Sunrise_server_source_code/MatlabToolboxServer.java``, ``BackgroundTask.java``,
+Sources: docs/protocols/kuka-sunrise.md (the KST 1.7 LTS facts this relies on);
+Modi1987/KST-Kuka-Sunrise-Toolbox, ``KUKA_Sunrise_server_source_code/MatlabToolboxServer.java``, ``BackgroundTask.java``,
 ``StateVariablesOfRobot.java`` (read, not copied). The extensions (``sg…`` commands) are ours;
 ``docs/drivers/kuka-sunrise.md`` specifies them for the Java side.
 
