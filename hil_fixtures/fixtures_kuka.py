@@ -33,11 +33,16 @@ def kuka_sunrise(make_kuka_sunrise):
 @pytest.fixture(scope="session")
 def kuka_java_classes(tmp_path_factory):
     """device_side/kuka_sunrise built once per session (its build.sh into a temporary dir);
-    skipped only when no ``javac`` is installed."""
+    skipped only when no ``javac`` is installed (a failure instead with
+    ``SEMGPBD_REQUIRE_DEVICE_TOOLS=1``, as the other device-side programs' tests)."""
+    import os
     import shutil
 
     if shutil.which("javac") is None or shutil.which("java") is None:
-        pytest.skip("javac/java not found: the device-side KUKA Sunrise server (Java) cannot be built here")
+        why = "javac/java not found: the device-side KUKA Sunrise server (Java) cannot be built here"
+        if os.environ.get("SEMGPBD_REQUIRE_DEVICE_TOOLS") == "1":
+            pytest.fail(f"SEMGPBD_REQUIRE_DEVICE_TOOLS=1 but {why}")
+        pytest.skip(why)
     from hil_fixtures.kuka_sunrise import build_java_server
 
     return build_java_server(tmp_path_factory.mktemp("kuka-sunrise-java"))
