@@ -21,6 +21,12 @@ Damping: Sunrise takes Lehr's damping ratio ζ ∈ [0.1, 1], not N·s/m. The com
 ζ_i = D_i / (2 √(K_i m_i)) with the ``apparent_mass`` per axis (kg ×3, kg·m² ×3, **[verify]**
 against the robot's own mass model), clipped to [0.1, 1] (``health.extra["damping_clipped"]``).
 
+KST 1.7 reply rules (docs/protocols/kuka-sunrise.md): while a motion runs only commands of the
+server's socket-reader thread are sent (``sgCi``, ``sgState``, ``sgCiStop``, ``sgGcOff``,
+``jp_``); the main loop's (``jRelVel_``, ``doPTPinJS``) only after the servo or gravity
+compensation was stopped, so none goes unanswered. The force is never read from ``jpEEfP_``/
+``DcSeCarEEfP_`` (the end-effector pose on a current server).
+
 State: ``q``, the TCP pose, ``tau_ext`` (external joint torques) and the wrench at the TCP
 (base orientation) come from the state line; ``dq`` is the finite difference of ``q``
 between successive readings (by ``clock``; zeros on the first), the server does not send it.
