@@ -475,7 +475,8 @@ def cmd_teach(args) -> int:
     cfg = _config(args)
     # everything an operator could lose a demonstration to is checked before it starts
     check_output_file(args.out, "--out")
-    check_output_file(args.journal or journal_path_for(args.out, "teach"), "--journal")
+    check_output_file(args.journal or journal_path_for(args.out, "teach"),
+                      "--journal" if args.journal else "the teach journal (beside --out; or give --journal)")
     for need in ("emg", "arm"):
         if need not in cfg.roles():
             raise ConfigError(f"teaching needs a '{need}' device; configure [devices.{need}]",
@@ -578,7 +579,8 @@ def cmd_replay(args) -> int:
     cfg = _config(args)
     if args.speed is None:  # [replay] speed is the default; --speed overrides it (item 3)
         args.speed = float(cfg.get("replay.speed"))
-    check_output_file(args.journal or journal_path_for(args.program, "replay"), "--journal")
+    check_output_file(args.journal or journal_path_for(args.program, "replay"),
+                      "--journal" if args.journal else "the replay journal (beside the program; or give --journal)")
     check_roles(cfg, ["arm", "gripper"])
     say = _progress(args)
     check_input_file(args.program, "program")
