@@ -1,0 +1,75 @@
+"""The Vibrotactile contract suite (tests/contract/test_vibrotactile.py), the same functions,
+run with ``vibrotactile/hi5`` against the C# bridge program (simulated motor, behind
+:class:`hil_fixtures.hi5_bridge.Hi5BridgeProgram`) instead of the Python emulator."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import pathlib
+import sys
+
+import pytest
+
+from semgpbd.drivers.vibrotactile import Vibrotactile
+
+from hil_fixtures.hi5_bridge import Hi5BridgeProgram, bridge_command, missing_tools
+from hil_fixtures.pytest_plugin import _emulators
+
+TESTS = pathlib.Path(__file__).resolve().parent.parent
+
+
+def _load(rel: str, name: str, package: str):
+    """Import a test module of another folder by path (tests/ is not a package)."""
+    if package not in sys.modules:
+        init = TESTS / rel.rsplit("/", 1)[0] / "__init__.py"
+        spec = importlib.util.spec_from_file_location(package, init, submodule_search_locations=[str(init.parent)])
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[package] = mod
+        spec.loader.exec_module(mod)
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, TESTS / rel)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+    return sys.modules[name]
+
+
+_contract = _load("contract/test_vibrotactile.py", "tests.contract.test_vibrotactile", "tests.contract")
+_registered = sys.modules["tests.contract._registered"]
+BACKEND = "vibrotactile/hi5"
+
+for _name in dir(_contract):
+    if _name.startswith("test_") and _name != "test_the_bundled_vibrotactile_backends_are_registered":
+        globals()[f"{_name}_on_bridge_program"] = getattr(_contract, _name)
+
+
+@pytest.fixture(scope="module")
+def hi5_program() -> list[str]:
+    """The bridge program; without Mono skipped with the reason, unless
+    SEMGPBD_REQUIRE_DEVICE_TOOLS=1 (.ci/run, once every tool is there) makes it a failure."""
+    missing = missing_tools()
+    if missing:
+        if os.environ.get("SEMGPBD_REQUIRE_DEVICE_TOOLS") == "1":
+            pytest.fail(f"SEMGPBD_REQUIRE_DEVICE_TOOLS=1 but {missing} is missing")
+        pytest.skip(f"the Hi5 bridge program needs {missing} (Debian: mono-mcs mono-runtime)")
+    return bridge_command()
+
+
+@pytest.fixture
+def make_hi5_bridge(request, hi5_program):
+    """The bridge program in the emulator's place (the contract's Hi5 rig asks for this fixture)."""
+    def make(**options):
+        return Hi5BridgeProgram(hi5_program, model="hi5-bridge-under-contract", **options)
+    yield from _emulators(request, make, "hi5 bridge program")
+
+
+@pytest.fixture(params=[BACKEND])
+def rig(request):
+    yield from _registered.built_rig(request, {BACKEND: _contract._hi5}, Vibrotactile, __file__)
+
+
+def test_the_contract_rig_is_the_bridge_program(rig):
+    """The model string reaches the backend only through the program's hello reply."""
+    with rig.make() as dev:
+        assert dev.info.model == "hi5-bridge-under-contract"
