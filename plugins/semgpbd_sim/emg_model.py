@@ -97,9 +97,10 @@ SPARSE_WIDTH_MS = 1.3
 #: decline the blend can reach is a little below 1 - 1/FATIGUE_STRETCH
 FATIGUE_STRETCH = 2.0
 MAX_MDF_DECLINE = 0.45
-#: per-sample fatigue below this MDF decline is treated as none (so the fatigued FIR can be
-#: skipped exactly, whatever the chunking)
-MIN_MDF_DECLINE = 1e-3
+#: per-sample fatigue below this MDF decline (1 %, under what an MDF estimate resolves) is
+#: treated as none, so the fatigued FIR is skipped exactly, whatever the chunking, after brief
+#: contractions
+MIN_MDF_DECLINE = 0.01
 #: the armband rotation of ``shift_mm`` is applied in steps of this many seconds of output
 SHIFT_STEP_S = 1.0
 #: cable-motion transients last 0.2-0.8 s (a sine cycle under a Hann window: 1-10 Hz)
@@ -313,6 +314,7 @@ class ForearmEmgModel:
         self._hist = np.zeros((long_taps - 1, self._n_classes))
         self._fatigue_dose = np.zeros(2)  # ext, flex: seconds of maximal contraction, recovering
         self._n_mixed = 0                 # output samples through the volume conductor
+        self._fir_index: dict[tuple[int, int, int], np.ndarray] = {}
         self._shift_block = (-1, self._gain_matrix)
         self._n_out = 0
         self._n_int = 0  # internal (motor-unit rate) samples processed
@@ -466,24 +468,27 @@ class ForearmEmgModel:
         self._fresh_long = fresh
         self._fatigue_templates = tired
         self._ftaps = tt.size
-        nfft = 8192
+        nfft = 2048
         f = np.fft.rfftfreq(nfft, 1.0 / fsi)
         F0 = np.fft.rfft(fresh, nfft, axis=0)
         F1 = np.fft.rfft(tired, nfft, axis=0)
         alphas = np.linspace(0.0, 1.0, 101)
-        mdf = []
-        for a in alphas:
-            pw = np.abs((1.0 - a) * F0 + a * F1) ** 2
-            pw = pw / pw.sum(axis=0)  # every class weighs the same
-            cum = np.cumsum(pw.mean(axis=1))
-            mdf.append(f[np.searchsorted(cum, 0.5 * cum[-1])])
-        decline = 1.0 - np.array(mdf) / mdf[0]
+        # |(1 - a) F0 + a F1|² = (1 - a)² |F0|² + a² |F1|² + 2 a (1 - a) Re(F0 F1*), per class
+        # normalised to unit total power (every class weighs the same), averaged
+        b, c = (1.0 - alphas)[:, None, None], alphas[:, None, None]
+        pw = b ** 2 * np.abs(F0) ** 2 + c ** 2 * np.abs(F1) ** 2 + 2.0 * b * c * np.real(F0 * np.conj(F1))
+        pw = (pw / pw.sum(axis=1, keepdims=True)).mean(axis=2)  # [alphas, freqs]
+        cum = np.cumsum(pw, axis=1)
+        mdf = np.array([f[np.searchsorted(row, 0.5 * row[-1])] for row in cum])
+        decline = 1.0 - mdf / mdf[0]
         decline = np.maximum.accumulate(decline)  # monotone for the inverse map
         self._fatigue_decline_grid = decline
         self._fatigue_alpha_grid = alphas
         # blend energy: keep the fresh energy whatever the blend (amplitude changes come from
         # fatigue_rms_pct_per_s alone)
-        e = np.array([np.sum(((1.0 - a) * fresh + a * tired) ** 2, axis=0) for a in alphas])
+        e00, e11 = np.sum(fresh ** 2, axis=0), np.sum(tired ** 2, axis=0)
+        e01 = np.sum(fresh * tired, axis=0)
+        e = b[:, :, 0] ** 2 * e00 + c[:, :, 0] ** 2 * e11 + 2.0 * b[:, :, 0] * c[:, :, 0] * e01
         self._fatigue_energy_fix = np.sqrt(np.sum(fresh ** 2, axis=0) / e)  # [alphas, classes]
 
     def _build_interference(self, rng: np.random.Generator) -> None:
@@ -826,10 +831,20 @@ class ForearmEmgModel:
         f = self._factor
         taps = T.shape[0]
         off = hist - (hist - (taps - 1)) // 2  # a shorter template is centred in the longer support
-        z = T[0] * xe[off: off + n_int: f]
-        for j in range(1, taps):
-            z += T[j] * xe[off - j: off - j + n_int: f]
-        return z
+        n_out = -(-n_int // f)
+        if self._fatigue_templates is None or n_out > 64:
+            # one multiply-add per tap (the clean model's arithmetic, bit for bit)
+            z = T[0] * xe[off: off + n_int: f]
+            for j in range(1, taps):
+                z += T[j] * xe[off - j: off - j + n_int: f]
+            return z
+        # short chunks: gather the windows [n_out, taps] ending at each output sample, one
+        # contraction instead of a numpy call per tap
+        key = (n_out, taps, off)
+        idx = self._fir_index.get(key)
+        if idx is None:
+            idx = self._fir_index[key] = off + f * np.arange(n_out)[:, None] - np.arange(taps)[None, :]
+        return np.einsum("ntc,tc->nc", xe[idx], T)
 
     def _mix(self, z: np.ndarray) -> np.ndarray:
         """Volume conductor, with the armband rotating by ``shift_mm`` over ``shift_time_min``."""
