@@ -346,8 +346,14 @@ class CoinDeviceProgram(CoinBraceletEmulator):
             proc.stdout.close()
             raise RuntimeError(f"{' '.join(self.command)} printed no 'PTY <path>' within "
                                f"{self.start_timeout} s (exit code {proc.returncode})")
-        fd = os.open(found["path"], os.O_RDWR | os.O_NOCTTY)
-        tty.setraw(fd)
+        try:
+            fd = os.open(found["path"], os.O_RDWR | os.O_NOCTTY)
+            tty.setraw(fd)
+        except OSError:
+            self._end(proc)
+            reader.join(2.0)
+            proc.stdout.close()
+            raise
         self._proc, self._dev, self._reader = proc, fd, reader
         self._dev_decoder.reset()
         self.starts += 1

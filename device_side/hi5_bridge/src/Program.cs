@@ -126,6 +126,8 @@ namespace Semgpbd.Hi5Bridge
                 return 1;
             }
             Console.CancelKeyPress += (s, e) => { e.Cancel = true; stop = true; };
+            // ending any other way (console closed, service stop): still leave no motor running
+            AppDomain.CurrentDomain.ProcessExit += (s, e) => { lock (gate) bridge.Release(); };
             var control = new Thread(() => Control(ext, sim, bridge)) { IsBackground = true };
             control.Start();
             Out("LISTEN " + ((IPEndPoint)listener.LocalEndpoint).Port);
