@@ -197,8 +197,8 @@ def preflight(program: Program, *, speed: float = 1.0, offset=(0.0, 0.0, 0.0),
         rep.margins.append(Margin(f"workspace {axis}_max", float(col[k]), float(hi[j]), "m", "max", s, tt, fs, ft,
                                   None if kf is None else float(col[kf])))
 
-    # speed over SPEED_WINDOW ticks, as the run-time check (fewer ticks at the start); the
-    # arm rests on the first set-point before and on the last after
+    # speed over SPEED_WINDOW ticks, the run-time check's window; the arm rests on the first
+    # set-point before the replay (the approach settles there) and on the last one after it
     W = SPEED_WINDOW
     padded = np.vstack([np.repeat(pos[:1], W, axis=0), pos, np.repeat(pos[-1:], 2 * W, axis=0)])
     v = (padded[W:] - padded[:-W]) / (W * dt)                  # v[i]: window ending at padded[i + W]
