@@ -265,6 +265,18 @@ def _die_with_parent() -> None:
     signal.signal(signal.SIGTERM, terminated)
 
 
+def _subject_in_worker(*args) -> dict[str, Any]:
+    """run_subject in a worker process: once a SIGTERM from the main process has unwound the
+    subject (its devices and journals closed), the worker exits at once instead of waiting for
+    the pool to tell it to."""
+    from semgpbd.runtime.signals import Terminated
+
+    try:
+        return run_subject(*args)
+    except Terminated as exc:
+        os._exit(exc.exit_code)
+
+
 def _abandon(pool: ProcessPoolExecutor, grace_s: float = CANCEL_GRACE_S) -> None:
     """After an interrupt: nothing new starts, running workers get SIGTERM, then SIGKILL."""
     import time
@@ -373,7 +385,7 @@ def run_wiring_demo(cfg: Config, *, subjects: int = 10, repetitions: int = 5, fe
             # interrupt no subject can start
             while todo or running:
                 while todo and len(running) < workers:
-                    running.add(pool.submit(run_subject, *todo.pop(0)))
+                    running.add(pool.submit(_subject_in_worker, *todo.pop(0)))
                 done, running = wait(running, timeout=0.5, return_when=FIRST_COMPLETED)
                 for f in done:
                     rows.append(f.result())

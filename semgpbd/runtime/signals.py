@@ -50,6 +50,9 @@ class Terminated(KeyboardInterrupt):
     def exit_code(self) -> int:
         return 128 + self.signum
 
+    def __reduce__(self):   # picklable (a worker process sends it back to the pool)
+        return (type(self), (self.signum,))
+
 
 def exit_code_for(exc: BaseException) -> int:
     """The process exit code for an interrupt: 128 + signal (a bare KeyboardInterrupt is SIGINT)."""

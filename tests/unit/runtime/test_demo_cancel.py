@@ -1,6 +1,6 @@
 """Issue 12 item 6: Ctrl-C (SIGINT) or SIGTERM to the wiring demo's main process cancels the
 subjects that have not started and exits within 2 s; no subject starts after the signal, and
-the interrupted subjects' journals say so (or, if a worker had to be killed, "unknown end").
+the interrupted subjects' journals say so.
 
 A subprocess run with 2 workers and 5 subjects: it takes ~30 s on a loaded 2-core machine (two
 spawned workers import the simulator and calibrate before teaching), which is why only Ctrl-C
@@ -70,6 +70,6 @@ def test_a_signal_to_the_demo_cancels_queued_subjects_and_exits_within_2_s(tmp_p
     assert _started(subj) == started_before
     for s in started_before:
         with JournalReader(subj / s / "teach.journal") as r:
-            assert r.end["status"] in ("interrupted", "unknown"), r.end
-            assert r.end["status"] != "complete"
+            # the running subjects were stopped by the main process's SIGTERM and closed their journals
+            assert r.end["text"] == "interrupted by signal SIGTERM", r.end
     assert not (out / "summary.json").exists()

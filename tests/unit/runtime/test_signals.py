@@ -135,3 +135,10 @@ def test_sigterm_to_monitor_exits_143_without_a_traceback(tmp_path):
             proc.wait()
     assert proc.returncode == 143, err
     assert "Traceback" not in err and "interrupted by signal SIGTERM" in err
+
+
+def test_terminated_survives_pickling_as_a_worker_process_sends_it():
+    import pickle
+
+    e = pickle.loads(pickle.dumps(Terminated(signal.SIGHUP)))
+    assert isinstance(e, Terminated) and e.signum == signal.SIGHUP and e.exit_code == 129
