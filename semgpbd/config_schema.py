@@ -178,6 +178,10 @@ KEYS: tuple[Key, ...] = (
         "subject does: idle, calibration, fig2"),
     Key("devices.emg.options.realtime", "bool", "", None, None, "sim armband: pace reads to the wall "
         "clock (true) or run as fast as possible"),
+    Key("devices.emg.options.conditions", "str", "", None, None, "sim armband: real-world recording "
+        "conditions (motion and cable artefacts, baseline, sweat, armband shift, fatigue, motor-unit "
+        "sparsity, crosstalk, mains, clipping, lost packets) at one severity; each condition's own "
+        "options override it (docs/emg-simulation.md)", choices=("none", "typical", "severe")),
 )
 
 

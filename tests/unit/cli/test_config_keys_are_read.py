@@ -91,7 +91,7 @@ def _backend_class(role: str) -> Callable[[Config], Any]:
 def _emg_device(cfg: Config):
     dev = semgpbd.create_device("emg", cfg)  # built, not opened
     return {"rate": dev.sample_rate, "chunk": dev.chunk_size, "script": repr(dev.script),
-            "realtime": dev.realtime}
+            "realtime": dev.realtime, "conditions": repr(getattr(dev, "conditions", None))}
 
 
 class _Stop(semgpbd.SemgpbdError):
@@ -138,6 +138,7 @@ READERS: dict[str, tuple[Any, Callable[[Config], Any]]] = {
     "devices.emg.options.chunk_size": (20, _emg_device),
     "devices.emg.options.script": ("fig2", _emg_device),
     "devices.emg.options.realtime": (True, _emg_device),
+    "devices.emg.options.conditions": ("severe", _emg_device),
 }
 #: keys proven by running a command (tests below)
 BY_COMMAND = {"session.rate_hz", "replay.speed"}
