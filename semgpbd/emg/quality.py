@@ -7,17 +7,27 @@ the samples alone (pure, clock-free: times are sample times):
 - **saturation** — the amplifier/ADC clips: samples pile up at the running extreme of a
   channel (or at the known full scale). A clipped envelope under-reads, and a clipped
   artefact reads as activity, so the FSM is held.
-- **unexplained envelope** — the envelope is active (above the relaxed floor) but the two
-  synergies do not explain it: the relative residual ``‖E − M U‖ / ‖E‖`` of the non-negative
-  least-squares fit (U = max(0, M⁺E), seed 001 eq. 8) is far above what the calibration
-  left. Short bursts are artefacts (motion, cable, electrode pop: the FSM is held);
-  a residual that stays high over active periods means the armband moved (shift/rotation):
-  a ``recalibrate`` event.
+- **unexplained envelope** — the contraction is strong (the envelope at least
+  ``min_activity`` of the calibrated stiffened one) but the two synergies do not explain
+  it: the relative residual ``‖E − M U‖ / ‖E‖`` of the fit U = max(0, M⁺E) (seed 001
+  eq. 8) is above ``max_residual``. Once that has lasted ``shift_after_s`` of such activity
+  (within ``shift_window_s``) the armband has moved round the forearm (or the skin contact
+  changed): a ``recalibrate`` event, with its own vibration pattern
+  (:data:`RECALIBRATE_PATTERN`). The FSM is not held for it: the CC-level (a minimum of two
+  activations) degrades gracefully with a rotation — a 20° rotation scales it by 0.7-0.9
+  in the battery — so programming still works, but the CC scale (continuous compliance)
+  no longer is what was calibrated.
+
+Weak contractions are not judged: there the envelope is the noise floor plus the few
+superficial motor units right under each electrode, which no two-synergy model explains
+(residual 0.3-0.6 on the typical simulated armband at 10-30 % activity, 0.06-0.15 above
+50 %).
 
 :class:`QualityMonitor` is fed each chunk after the filters; :meth:`QualityMonitor.update`
 returns a :class:`QualityStatus`. The runtime (:mod:`semgpbd.runtime.session`) holds the
 programming FSM while ``degraded`` is true (the FSM's own Hold state: nothing is programmed,
-a half-done request is abandoned) and reports the events.
+a half-done request is abandoned), plays :data:`RECALIBRATE_PATTERN` on a recalibrate event
+and reports the events.
 """
 
 from __future__ import annotations
@@ -29,8 +39,12 @@ from typing import Any
 import numpy as np
 
 from semgpbd.emg.calibration import Calibration
+from semgpbd.vibration import Pattern, Pulse
 
-__all__ = ["QualitySettings", "QualityStatus", "QualityMonitor"]
+__all__ = ["QualitySettings", "QualityStatus", "QualityMonitor", "RECALIBRATE_PATTERN"]
+
+#: "recalibrate": three short pulses, unlike any of FB#1-FB#4 (seed 000 §II-D2)
+RECALIBRATE_PATTERN = Pattern("RECAL", (Pulse(0.0, 0.15, 1.0), Pulse(0.3, 0.15, 1.0), Pulse(0.6, 0.15, 1.0)))
 
 
 def _finite(name: str, v: Any, lo: float, hi: float) -> float:
@@ -52,15 +66,15 @@ class QualitySettings:
     clip_window_s: float = 0.2
     #: share of a window's samples at the channel's extreme that counts as clipping
     clip_fraction: float = 0.02
-    #: relative synergy residual above which an active envelope is "unexplained"
-    max_residual: float = 0.45
+    #: relative synergy residual above which a strong envelope is "unexplained"
+    max_residual: float = 0.35
     #: activity (envelope norm / the calibrated stiffened norm) below which the residual is
-    #: not judged (relaxed: the envelope is the noise floor)
-    min_activity: float = 0.15
-    #: seconds of active, unexplained envelope (within the last ``shift_window_s``) that
+    #: not judged (weak contractions: noise floor and local superficial units dominate)
+    min_activity: float = 0.5
+    #: seconds of strong, unexplained envelope (within the last ``shift_window_s``) that
     #: trigger a recalibrate event
     shift_after_s: float = 3.0
-    shift_window_s: float = 10.0
+    shift_window_s: float = 30.0
     #: degraded state is kept this long (s) after the last bad chunk
     hold_s: float = 0.3
 
@@ -131,8 +145,13 @@ class QualityMonitor:
         if self.full_scale_v is not None:
             at = np.count_nonzero(b >= 0.999 * self.full_scale_v, axis=0)
         else:
+            # unknown range: samples pile up at a clipped channel's running extreme. A coarse
+            # ADC repeats its extreme code too, so only an extreme far above the smallest
+            # step counts (32 codes: 5 bits of signal)
             peak = b.max(axis=0)
-            at = np.count_nonzero(b >= 0.999 * peak, axis=0) * (peak > 0)
+            d = np.abs(np.diff(b, axis=0))
+            step = np.where(d > 0, d, np.inf).min(axis=0)
+            at = np.count_nonzero(b >= 0.999 * peak, axis=0) * (peak >= 32.0 * step)
         lim = max(3, self.settings.clip_fraction * b.shape[0])
         return [int(c) for c in np.flatnonzero(at >= lim)]
 
@@ -154,9 +173,8 @@ class QualityMonitor:
         u = np.maximum(e @ self._pinv_t, 0.0)
         norm = float(np.linalg.norm(e))
         residual = float(np.linalg.norm(e - self._M @ u) / norm) if norm > 0 else 0.0
-        active = norm >= s.min_activity * self._ref
+        active = not norm < s.min_activity * self._ref  # NaN fails closed: judged
         if active and not residual <= s.max_residual:  # NaN fails closed
-            reasons.append(f"envelope not explained by the synergies (residual {residual:.2f})")
             self._active_bad.append((t_end, dt))
         self._active_bad = [(ti, d) for ti, d in self._active_bad if ti > t_end - s.shift_window_s]
         recal = False

@@ -59,6 +59,9 @@ class Condition:
 
     name: str
     meaning: str
+    #: severity -> ``emg/sim`` options that change only after the calibration (the armband is
+    #: then reopened with them: same subject, same seed)
+    after_calibration: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def options(self, severity: str) -> dict[str, Any]:
         """``emg/sim`` options for ``severity`` (``none``: the clean armband)."""
@@ -66,11 +69,17 @@ class Condition:
 
         if severity not in SEVERITIES:
             raise ValueError(f"severity must be one of {', '.join(SEVERITIES)}, got {severity!r}")
-        if severity == "none":
+        if severity == "none" or self.after_calibration:
             return {"conditions": "none"}
         if self.name == "all":
             return {"conditions": severity}
         return {"conditions": "none", **ec.condition_options(self.name, severity)}
+
+    def session_options(self, severity: str) -> dict[str, Any]:
+        """Options of the session after the calibration (those of :meth:`options` plus any
+        change since)."""
+        extra = self.after_calibration.get(severity, {}) if severity != "none" else {}
+        return {**self.options(severity), **extra}
 
 
 def _conditions() -> tuple[Condition, ...]:
@@ -82,6 +91,11 @@ def _conditions() -> tuple[Condition, ...]:
         opts = ec.CONDITION_OPTIONS[name]
         meaning = "; ".join(f"{o} [{ec.OPTION_SPECS[o][0]}]: {ec.OPTION_SPECS[o][3]}" for o in opts)
         out.append(Condition(name, meaning))
+    out.append(Condition("bump", "the armband is knocked round the forearm between calibration and "
+                         "session (electrode_shift_deg [deg]; 10 deg = 7 mm on a 25 cm forearm, "
+                         "45 deg = one electrode pitch)",
+                         after_calibration={"typical": {"electrode_shift_deg": 3.0},
+                                            "severe": {"electrode_shift_deg": 20.0}}))
     out.append(Condition("all", "every condition at once (the typical preset is the default of emg/sim)"))
     return tuple(out)
 
@@ -196,6 +210,7 @@ class RunResult:
     degraded: bool = False
     degraded_s: float = 0.0
     recalibrate_events: int = 0
+    holds: list[dict[str, float]] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
 
     @property
@@ -238,6 +253,16 @@ def _jsonable(v: Any) -> Any:
 CHUNK = 50
 
 
+def _loses_packets(opts: dict[str, Any]) -> bool:
+    if opts.get("packet_loss_pct", 0) > 0:
+        return True
+    if opts.get("conditions", "none") != "none" and "packet_loss_pct" not in opts:
+        from semgpbd_sim import emg_conditions as ec
+
+        return ec.preset_options(opts["conditions"]).get("packet_loss_pct", 0) > 0
+    return False
+
+
 def run_condition(cond: Condition, severity: str, *, cfg: Config, seed: int, fs: float = 1000.0,
                   guiding_s: float = 60.0, mitigations: bool = True) -> RunResult:
     """One subject, one stream: calibration, then the scripted session, under the condition."""
@@ -249,15 +274,27 @@ def run_condition(cond: Condition, severity: str, *, cfg: Config, seed: int, fs:
     protocol = CalibrationProtocol.from_config(cfg.section("calibration"))
     settings = CalibrationSettings.from_config(cfg.section("calibration"), cfg.section("estimator"), seed)
     spec = FilterSpec.from_config(cfg.section("emg"), fs)
-    src = SimEmgSource(sample_rate=fs, chunk_size=CHUNK, realtime=False, seed=seed,
-                       mains_hz=spec.mains_hz, **cond.options(severity))
-    with src:
+    opts = cond.options(severity)
+    # packets are what a link loses: where packets are lost, read a real armband's 10 ms ones
+    chunk = 10 if _loses_packets(opts) else CHUNK
+    src = SimEmgSource(sample_rate=fs, chunk_size=chunk, realtime=False, seed=seed,
+                       mains_hz=spec.mains_hz, **opts)
+    src.open()
+    try:
         try:
-            cal, _rec = calibrate_source(src, protocol=protocol, spec=spec, settings=settings)
+            cal, rec = calibrate_source(src, protocol=protocol, spec=spec, settings=settings)
         except CalibrationError as exc:
             return RunResult(calibration={"status": "refused", "grade": "refused", "reason": str(exc)})
-        summary = {"status": "accepted", "grade": _grade(cal), "quality": _jsonable(cal.quality)}
+        summary = {"status": "accepted", "grade": _grade(cal), "bridged_gaps": int(getattr(rec, "gaps", 0)),
+                   "lost_samples": int(getattr(rec, "lost", 0)),
+                   "quality": _jsonable(cal.quality)}
 
+        if cond.after_calibration and severity != "none":
+            # the armband changed after the calibration: the same subject, reopened
+            src.close()
+            src = SimEmgSource(sample_rate=fs, chunk_size=chunk, realtime=False, seed=seed,
+                               mains_hz=spec.mains_hz, **cond.session_options(severity))
+            src.open()
         plan = session_script(seed, guiding_s=guiding_s)
         parts = session_parts_from_config(cfg)
         monitor = None
@@ -267,12 +304,14 @@ def run_condition(cond: Condition, severity: str, *, cfg: Config, seed: int, fs:
         sess = ProgrammingSession(cal, spec=spec, mode="fsm", fsm=parts["fsm"], patterns=parts["patterns"],
                                   quality=monitor)
         src.set_script(plan.script)
-        drive = getattr(src, "set_artefact_drive", None)
-        if callable(drive):
-            drive(_guiding_acceleration(plan, seed))
         need = int(math.ceil(plan.duration * fs))
         cc_t, cc_v = [], []
         src.start()
+        drive = getattr(src, "set_artefact_drive", None)
+        if callable(drive):
+            # the forearm moves with the arm while guiding; the drive gets source timestamps
+            accel, t_origin = _guiding_acceleration(plan, seed), src.clock.now()
+            drive(lambda ts: accel(np.asarray(ts, dtype=float) - t_origin))
         try:
             have = 0
             while have < need:
@@ -286,11 +325,16 @@ def run_condition(cond: Condition, severity: str, *, cfg: Config, seed: int, fs:
                 have = ch.sequence + len(ch)
         finally:
             src.stop()
+    finally:
+        src.close()
+
     t_all = np.concatenate(cc_t)
     cc_all = np.concatenate(cc_v)
     out = RunResult(calibration=summary)
     errs = [np.abs(cc_all[(t_all >= a) & (t_all < b)] - k) for a, b, k in plan.holds]
     out.cc_mae = float(np.median(np.concatenate(errs)))
+    out.holds = [{"cc": float(k), "median_cc": float(np.median(cc_all[(t_all >= a) & (t_all < b)])),
+                  "mae": float(np.median(e))} for (a, b, k), e in zip(plan.holds, errs)]
     ev = sess.events
     out.events = [e.to_dict() for e in ev] + list(sess.quality_events)
     missed = wrong = 0
@@ -383,7 +427,7 @@ def run_robustness(cfg: Config, *, seed: int | None = None, conditions: list[str
                     none_result = r
             d = r.to_dict()
             d["meets_target"] = _meets(r, "typical" if sev == "none" else sev)
-            d["options"] = _jsonable(cond.options(sev))
+            d["options"] = _jsonable(cond.session_options(sev))
             per[sev] = d
             say(f"  {cond.name} / {sev}: {_line(d)}")
         doc["conditions"][cond.name] = {"meaning": cond.meaning, **per}

@@ -90,6 +90,10 @@ class ProgrammingSession:
         if self.quality is not None:
             status = self.quality.update(t, raw, env)
             self.quality_events.extend(status.events)
+            if status.recalibrate:
+                from semgpbd.emg.quality import RECALIBRATE_PATTERN
+
+                commands += sched.play(float(t[-1]), RECALIBRATE_PATTERN)
         if status is not None and status.degraded and self.quality.settings.hold_fsm \
                 and self.mode == "fsm" and len(t):
             # hold: the FSM gets no sample, and is told the time so that it stalls into Hold

@@ -51,21 +51,32 @@ def test_a_rotated_armband_raises_one_recalibrate_event():
     # the same muscles seen two electrodes further round: patterns the synergies do not span
     env = np.roll(cal.synergies @ np.array([0.8e-4, 0.8e-4]), 2)
     st = _feed(mon, env, 6.0)
-    assert all(s.degraded for s in st[1:])
-    assert mon.recalibrate_count == 1
-    kinds = [e["kind"] for e in mon.events]
-    assert kinds == ["signal_degraded", "recalibrate"]
+    assert min(s.residual for s in st) > 0.35
+    assert mon.recalibrate_count == 1  # once, not every chunk
+    assert [e["kind"] for e in mon.events] == ["recalibrate"]
     first = next(i for i, s in enumerate(st) if s.recalibrate)
     assert 1.9 <= (first + 1) * 0.05 <= 2.1  # after shift_after_s of unexplained activity
-    assert "recalibrate" in mon.events[1]["reason"]
+    assert "recalibrate" in mon.events[0]["reason"]
+    # advice, not a hold: the CC-level degrades gracefully with a rotation
+    assert not any(s.degraded for s in st)
 
 
-def test_a_relaxed_envelope_is_not_judged_by_its_residual():
+def test_a_weak_contraction_is_not_judged_by_its_residual():
     cal = _calibration()
-    mon = QualityMonitor(cal)
-    # unexplained pattern but far below the activity gate (the noise floor of a relaxed arm)
-    env = np.roll(cal.synergies @ np.array([0.5e-5, 0.5e-5]), 2)
-    assert not any(s.degraded for s in _feed(mon, env, 3.0))
+    mon = QualityMonitor(cal, QualitySettings(shift_after_s=1.0))
+    # unexplained pattern, but below the activity gate (noise floor, local superficial units)
+    env = np.roll(cal.synergies @ np.array([0.3e-4, 0.3e-4]), 2)
+    _feed(mon, env, 3.0)
+    assert mon.recalibrate_count == 0 and mon.events == []
+
+
+def test_a_recalibrate_event_plays_its_own_pattern():
+    from semgpbd.emg.quality import RECALIBRATE_PATTERN
+    from semgpbd.programming.feedback import feedback_patterns
+
+    assert RECALIBRATE_PATTERN.name not in feedback_patterns()
+    shapes = {tuple((p.start, p.duration) for p in pat.pulses) for pat in feedback_patterns().values()}
+    assert tuple((p.start, p.duration) for p in RECALIBRATE_PATTERN.pulses) not in shapes
 
 
 def test_clipping_degrades_and_names_the_channel():
@@ -99,13 +110,26 @@ def test_clipping_without_a_known_range_is_found_by_the_pile_up():
 
 def test_degraded_state_ends_after_hold_s():
     cal = _calibration()
-    mon = QualityMonitor(cal, QualitySettings(hold_s=0.3))
-    bad = np.roll(cal.synergies @ np.array([0.8e-4, 0.8e-4]), 2)
-    good = cal.synergies @ np.array([0.8e-4, 0.8e-4])
-    _feed(mon, bad, 0.5)
-    st = _feed(mon, good, 1.0, t0=0.5)
+    mon = QualityMonitor(cal, QualitySettings(hold_s=0.3, clip_window_s=0.1), full_scale_v=1e-3)
+    env = cal.synergies @ np.array([0.8e-4, 0.8e-4])
+    rng = np.random.default_rng(2)
+    _feed(mon, env, 0.5, raw=lambda t: np.clip(rng.normal(0, 2e-3, (t.size, 8)), -1e-3, 1e-3))
+    st = _feed(mon, env, 1.0, t0=0.5, raw=lambda t: rng.normal(0, 1e-4, (t.size, 8)))
     assert st[0].degraded and not st[-1].degraded
+    # the clip window empties after 0.1 s, then hold_s = 0.3 s more
+    back = next(i for i, s in enumerate(st) if not s.degraded)
+    assert 0.3 <= (back + 1) * 0.05 <= 0.5
     assert [e["kind"] for e in mon.events] == ["signal_degraded", "signal_ok"]
+
+
+def test_a_coarse_adc_at_rest_is_not_clipping():
+    cal = _calibration()
+    mon = QualityMonitor(cal)  # range unknown: the pile-up test
+    env = cal.synergies @ np.array([0.1e-5, 0.1e-5])
+    rng = np.random.default_rng(3)
+    step = 12e-6  # an 8-bit ADC over +-1.5 mV: rest noise spans a few codes only
+    st = _feed(mon, env, 1.0, raw=lambda t: np.round(rng.normal(0, 5e-6, (t.size, 8)) / step) * step)
+    assert not any(s.degraded for s in st)
 
 
 @pytest.mark.parametrize("field,value", [("max_residual", math.nan), ("min_activity", -1.0),

@@ -51,7 +51,13 @@ def test_condition_table_comes_from_the_simulated_armband():
     from semgpbd_sim import emg_conditions as ec
 
     names = [c.name for c in conditions()]
-    assert names == list(ec.CONDITIONS) + ["all"]
+    assert names == list(ec.CONDITIONS) + ["bump", "all"]
+    bump = condition("bump")
+    # calibrated on the clean armband, the session on the same armband knocked round
+    assert bump.options("severe") == {"conditions": "none"}
+    assert bump.session_options("severe")["electrode_shift_deg"] > bump.session_options("typical")[
+        "electrode_shift_deg"] > 0
+    assert bump.session_options("none") == {"conditions": "none"}
     assert condition("mains").options("none") == {"conditions": "none"}
     opts = condition("mains").options("severe")
     assert opts["conditions"] == "none" and opts == {"conditions": "none",
