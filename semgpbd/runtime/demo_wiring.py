@@ -42,7 +42,8 @@ from semgpbd.control.modes import ControlGains
 from semgpbd.emg.calibration import CalibrationSettings
 from semgpbd.emg.notch_highpass_rms import FilterSpec
 from semgpbd.emg.protocol import CalibrationProtocol
-from semgpbd.errors import SafetyStop, SemgpbdError
+from semgpbd.errors import PreflightError, SafetyStop, SemgpbdError
+from semgpbd.pbd.preflight import check_replay
 from semgpbd.programming.metrics import compute_metrics
 from semgpbd.registry import get_plugin_manager
 from semgpbd.runtime.calibrate import calibrate_source
@@ -159,6 +160,14 @@ def _replay(cfg: Config, program, out: Path, name: str, spec: SubjectSpec, displ
     if compliance != "program":
         program = program.with_compliance(1.0 if compliance == "high" else 0.0)
     stop = None
+    grip = _grip(cfg)
+    limits = SafetyLimits.from_config(cfg.section("replay"))
+    try:   # the pre-flight before any device opens: a refused program is not approached
+        check_replay(program, limits=limits, gripper=grip, stiffness_for=lambda c: gains.gains_for("replay", c))
+    except PreflightError as exc:
+        return {"name": name, "displaced_mm": list(displaced_mm), "compliance": compliance,
+                "success": False, "inserted": False, "gates_passed": None, "peak_force_n": 0.0,
+                "scene_peak_force_n": None, "safety_stop": None, "refused": str(exc)}
     with contextlib.ExitStack() as stack:
         devices, clock = open_session_devices(cfg, ["arm", "gripper"], stack=stack)
         arm, gripper = devices["arm"], devices["gripper"]
@@ -169,9 +178,7 @@ def _replay(cfg: Config, program, out: Path, name: str, spec: SubjectSpec, displ
             "kind": "replay", "subject": spec.index, "displaced_mm": list(displaced_mm),
             "compliance": compliance, "program": "program.json",
             "locations": {k: list(map(float, v)) for k, v in scene.nominal_locations.items()}}))
-        grip = _grip(cfg)
         gripper.move(grip.open_width_m, grip.speed_m_s)
-        limits = SafetyLimits.from_config(cfg.section("replay"))
         try:
             approach(program, arm, clock, stiffness_for=lambda c: gains.gains_for("replay", c), limits=limits)
             res = run_replay(program, arm, gripper, clock, stiffness_for=lambda c: gains.gains_for("replay", c),
@@ -184,7 +191,10 @@ def _replay(cfg: Config, program, out: Path, name: str, spec: SubjectSpec, displ
         row = {"name": name, "displaced_mm": list(displaced_mm), "compliance": compliance,
                "success": bool(res.completed and report["success"]), "inserted": report["inserted"],
                "gates_passed": report["gates_passed"],
-               "peak_force_n": max(res.peak_force_n, report["peak_force_n"]), "safety_stop": stop}
+               # the arm's peak, the one the force limit was checked against; the test-bed's
+               # own figure under its own name (docs/replay-safety.md)
+               "peak_force_n": res.peak_force_n, "scene_peak_force_n": report["peak_force_n"],
+               "safety_stop": stop}
         journal.set_meta("result", row)
     return row
 
