@@ -10,6 +10,7 @@ import threading
 import time
 from typing import Any, Callable
 
+from semgpbd.checks import check_finite
 from semgpbd.clock import Clock
 from semgpbd.drivers.device import DeviceInfo
 from semgpbd.drivers.transports import SerialTransport, parse_address
@@ -59,6 +60,11 @@ class CoinSerialVibrotactile(LinkHealth, Vibrotactile):
         Bits per second (a ``?baud=`` in the URL wins).
     timeout:
         Seconds to wait for the reply to each command (and to open the port), > 0.
+    keepalive_s:
+        While a continuous intensity (``set_intensity`` above 0) is on, an IDENTIFY goes out
+        every this many seconds (default 2; 0 = never), so the firmware's host-silence
+        watchdog (5 s) does not turn a steady level off. Patterns end by themselves and
+        need none.
     clock:
         Time source for :attr:`health` (s); waits use real time.
 
@@ -90,12 +96,13 @@ class CoinSerialVibrotactile(LinkHealth, Vibrotactile):
     backend = "coin-serial"
 
     def __init__(self, *, url: str = "/dev/ttyUSB0", baudrate: int = 115200, timeout: float = 0.5,
-                 clock: Clock | None = None) -> None:
+                 keepalive_s: float = 2.0, clock: Clock | None = None) -> None:
         if not isinstance(url, str) or not url:
             raise ValueError(f"url must be a serial port path or URL like /dev/ttyUSB0, got {url!r}")
         if isinstance(baudrate, bool) or not isinstance(baudrate, int) or baudrate <= 0:
             raise ValueError(f"baudrate must be a positive integer (bits/s), like 115200; got {baudrate!r}")
         self.timeout = check_timeout(timeout)
+        self.keepalive_s = check_finite("keepalive_s (s)", keepalive_s, 0.0, 60.0)
         self.url = url
         self._link_label = f"coin bracelet at {url}"
         self._port, self.baudrate = _serial_target(url, baudrate)
@@ -109,6 +116,11 @@ class CoinSerialVibrotactile(LinkHealth, Vibrotactile):
         self._counts = {"commands": 0, "acks": 0, "nacks": 0, "timeouts": 0, "protocol_errors": 0,
                         "disconnects": 0, "stale_replies": 0}
         self._last_error: str | None = None
+        #: the continuous level last set (0: none, or a pattern replaced it) and the thread that
+        #: keeps the firmware's host-silence watchdog fed while it is on
+        self._continuous = 0
+        self._keepalive_stop = threading.Event()
+        self._keepalive: threading.Thread | None = None
 
     # lifecycle -------------------------------------------------------------------------
     def _open(self) -> None:
@@ -123,6 +135,7 @@ class CoinSerialVibrotactile(LinkHealth, Vibrotactile):
             raise
 
     def _close(self) -> None:
+        self._stop_keepalive()
         transport = self._transport
         if transport is None:
             return
@@ -165,8 +178,42 @@ class CoinSerialVibrotactile(LinkHealth, Vibrotactile):
     def _set_intensity(self, intensity: float, timeout: float) -> None:
         level = cp.level_from_intensity(intensity)
         self._command(cp.CMD_SET_INTENSITY, lambda seq: cp.encode_set_intensity(seq, level), timeout)
+        self._continuous = level
+        if level > 0:
+            self._start_keepalive()
+
+    # keep-alive ------------------------------------------------------------------------
+    def _start_keepalive(self) -> None:
+        """The firmware turns a continuous vibration off when the host has been silent for its
+        watchdog time (5 s by default, docs/protocols/coin-bracelet.md), so a level held
+        steady is kept alive by an IDENTIFY every ``keepalive_s`` (0: never) while it is on.
+        A keep-alive that fails is counted like any command; a lost link ends it."""
+        if self.keepalive_s <= 0 or (self._keepalive is not None and self._keepalive.is_alive()):
+            return
+        self._keepalive_stop.clear()
+        self._keepalive = threading.Thread(target=self._keep_alive, name="semgpbd-coin-keepalive", daemon=True)
+        self._keepalive.start()
+
+    def _keep_alive(self) -> None:
+        while not self._keepalive_stop.wait(self.keepalive_s):
+            if self._continuous <= 0 or self._transport is None or self._link_error is not None:
+                return
+            try:
+                self._command(cp.CMD_IDENTIFY, cp.encode_identify, self.timeout)
+            except NotConnectedError:
+                return
+            except DeviceError:
+                continue  # counted in health; the next one may get through
+
+    def _stop_keepalive(self) -> None:
+        self._continuous = 0
+        self._keepalive_stop.set()
+        thread, self._keepalive = self._keepalive, None
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(self.timeout + 1.0)
 
     def _play(self, pattern: Pattern, timeout: float) -> None:
+        self._continuous = 0  # a pattern (or STOP) replaces the continuous level: it ends by itself
         pulses = cp.pattern_to_pulses((p.start, p.duration, p.intensity) for p in pattern.pulses)
         ident = self._identity
         capacity = ident.queue_capacity if ident else cp.QUEUE_CAPACITY

@@ -187,7 +187,7 @@ def test_the_motor_pin_follows_the_pattern(make_device):
 
 def test_the_watchdog_stops_the_motor_when_the_host_goes_silent(make_device):
     dev = make_device(watchdog_ms=300, **ID)
-    with CoinSerialVibrotactile(url=dev.url, timeout=0.5) as motor:
+    with CoinSerialVibrotactile(url=dev.url, timeout=0.5, keepalive_s=0) as motor:  # no keep-alive
         motor.set_intensity(0.5)
         t_on = dev.log[-1].t
         for _ in range(6):  # IDENTIFY every 0.1 s keeps it fed, without touching the motor
@@ -203,6 +203,23 @@ def test_the_watchdog_stops_the_motor_when_the_host_goes_silent(make_device):
         assert dev.pwm_at(cut + 0.01) == 0.0
         motor.set_intensity(0.2)  # a new command works as before
         assert dev.log[-1].action == "intensity"
+
+
+def test_a_steady_intensity_is_kept_alive_past_the_watchdog_by_the_backend(make_device):
+    """A level held steady for longer than the watchdog stays on: the backend feeds the
+    watchdog with IDENTIFY every keepalive_s while a continuous level is on, and stops once
+    the level is 0 (then the firmware is left alone)."""
+    dev = make_device(watchdog_ms=300, **ID)
+    with CoinSerialVibrotactile(url=dev.url, timeout=0.5, keepalive_s=0.1) as motor:
+        motor.set_intensity(0.5)
+        time.sleep(1.2)  # four watchdog periods
+        assert dev.pwm_at(time.monotonic()) == 128 / 255 and dev.log[-1].action == "intensity"
+        fed = [r for r in dev.received if r.command == "IDENTIFY"]
+        assert len(fed) >= 5  # open's IDENTIFY and the keep-alives
+        motor.off()
+        n = len([r for r in dev.received if r.command == "IDENTIFY"])
+        time.sleep(0.5)
+        assert len([r for r in dev.received if r.command == "IDENTIFY"]) <= n + 1  # it stopped
 
 
 def test_a_driver_fault_stops_the_motor_and_refuses_motor_commands(make_device):
