@@ -164,3 +164,17 @@ def test_one_naming_rule_for_teach_and_replay_journals(tmp_path):
     assert journal_path_for(tmp_path / "noext", "teach") == tmp_path / "noext.teach.journal"
     with pytest.raises(ValueError, match="kind"):
         journal_path_for(prog, "bogus")
+
+
+def test_a_close_while_a_reader_is_open_keeps_everything_and_ends_complete(tmp_path):
+    p = tmp_path / "s.journal"
+    j = _write(p)
+    j.commit()
+    r = JournalReader(p)                  # e.g. a live report while the session ends
+    try:
+        r.events()
+        j.close()                         # checkpoint / mode switch may be refused: no error
+    finally:
+        r.close()
+    with JournalReader(p) as r2:
+        assert r2.end["status"] == "complete" and [e["kind"] for e in r2.events()] == ["request"]
