@@ -254,6 +254,7 @@ def run_compliance_demo(cfg: Config, *, seed: int | None = None, cycles: int = 1
     from semgpbd.control.modes import ControlGains
     from semgpbd.emg.notch_highpass_rms import FilterSpec
     from semgpbd.errors import SemgpbdError
+    from semgpbd.pbd.preflight import check_replay
     from semgpbd.pbd.replay_plan import ReplayPlan
     from semgpbd.registry import get_plugin_manager
     from semgpbd.runtime.devices import open_session_devices
@@ -317,6 +318,9 @@ def run_compliance_demo(cfg: Config, *, seed: int | None = None, cycles: int = 1
         if teach.ended_by != "operator":
             raise SemgpbdError(f"the demonstration did not finish ({teach.ended_by} after {teach.duration_s:.0f} s)")
         save_program(program, out / "program.json")
+        stiff = program.with_compliance(0.0)   # the same program replayed stiff, at the end
+        for prog in (program, stiff):   # the pre-flight before any approach (which moves the arm)
+            check_replay(prog, limits=limits, stiffness_for=stiffness_for)
         segments = phase_segments(program)
         means = compliance_by_segment(program, segments)
         profile = check_profile(means)
@@ -362,7 +366,6 @@ def run_compliance_demo(cfg: Config, *, seed: int | None = None, cycles: int = 1
                 + (f", pushed: {push_row['deviation_mm']:.1f} mm off the path" if push is not None else ""))
 
         # the same push on the same program replayed stiff (low compliance throughout)
-        stiff = program.with_compliance(0.0)
         approach(stiff, arm, clock, stiffness_for=stiffness_for, rate_hz=rate, limits=limits)
         push = make_push()
         with SessionJournal(sessions / "stiff-pushed.journal", meta={
