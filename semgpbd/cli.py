@@ -32,6 +32,9 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
         if not sep or not key.strip() or "" in key.strip().split("."):
             raise ConfigError(f"--set needs KEY=VALUE with a dotted key (e.g. emg.mains_hz=60), "
                               f"got {item!r}", path="--set")
+        if "\n" in raw or "\r" in raw:  # "v = 5\nother = 1" would parse, dropping the rest
+            raise ConfigError(f"--set {key.strip()}: the value must be one line, got {raw!r}",
+                              key=key.strip(), path="--set")
         try:
             value = tomllib.loads(f"v = {raw}")["v"]
         except tomllib.TOMLDecodeError:

@@ -84,6 +84,8 @@ BAD_CONFIG: dict[str, tuple[tuple[str, ...], str]] = {
     "two different configs": (("--config", "{empty_toml}", "{cmd}", "--config", "{typo}"),
                               "before and after"),
     "set without =": (("--set", "emg.mains_hz"), "KEY=VALUE"),
+    "set a value over two lines": (("--set", "replay.max_force_n=5\nx = 1"), "one line"),
+    "set an empty key part": (("--set", "replay..max_force_n=5"), "KEY=VALUE"),
     "set unknown key": (("--set", "emg.mains_hzz=60"), "did you mean"),
     "set a section to a value": (("--set", "emg=5"), "must be a table"),
     "mains 0": (("--set", "emg.mains_hz=0"), "emg.mains_hz"),
