@@ -468,18 +468,22 @@ class ForearmEmgModel:
         self._fresh_long = fresh
         self._fatigue_templates = tired
         self._ftaps = tt.size
-        nfft = 2048
+        nfft = 1 << max(8, (tt.size - 1).bit_length())  # >= the MUAP support, ~2-4 Hz bins at 1 kHz
         f = np.fft.rfftfreq(nfft, 1.0 / fsi)
         F0 = np.fft.rfft(fresh, nfft, axis=0)
         F1 = np.fft.rfft(tired, nfft, axis=0)
-        alphas = np.linspace(0.0, 1.0, 101)
+        alphas = np.linspace(0.0, 1.0, 51)
         # |(1 - a) F0 + a F1|² = (1 - a)² |F0|² + a² |F1|² + 2 a (1 - a) Re(F0 F1*), per class
         # normalised to unit total power (every class weighs the same), averaged
-        b, c = (1.0 - alphas)[:, None, None], alphas[:, None, None]
-        pw = b ** 2 * np.abs(F0) ** 2 + c ** 2 * np.abs(F1) ** 2 + 2.0 * b * c * np.real(F0 * np.conj(F1))
-        pw = (pw / pw.sum(axis=1, keepdims=True)).mean(axis=2)  # [alphas, freqs]
+        A, B, C = np.abs(F0) ** 2, np.abs(F1) ** 2, np.real(F0 * np.conj(F1))   # [freqs, classes]
+        b, c = (1.0 - alphas)[:, None], alphas[:, None]
+        total = b ** 2 * A.sum(axis=0) + c ** 2 * B.sum(axis=0) + 2.0 * b * c * C.sum(axis=0)  # [alphas, classes]
+        w = 1.0 / total
+        # (einsum, not BLAS: a few hundred thousand products, no threads wanted)
+        pw = (b ** 2 * np.einsum("ac,fc->af", w, A) + c ** 2 * np.einsum("ac,fc->af", w, B)
+              + 2.0 * b * c * np.einsum("ac,fc->af", w, C))                      # [alphas, freqs]
         cum = np.cumsum(pw, axis=1)
-        mdf = np.array([f[np.searchsorted(row, 0.5 * row[-1])] for row in cum])
+        mdf = np.array([np.interp(0.5 * row[-1], row, f) for row in cum])
         decline = 1.0 - mdf / mdf[0]
         decline = np.maximum.accumulate(decline)  # monotone for the inverse map
         self._fatigue_decline_grid = decline
@@ -488,7 +492,7 @@ class ForearmEmgModel:
         # fatigue_rms_pct_per_s alone)
         e00, e11 = np.sum(fresh ** 2, axis=0), np.sum(tired ** 2, axis=0)
         e01 = np.sum(fresh * tired, axis=0)
-        e = b[:, :, 0] ** 2 * e00 + c[:, :, 0] ** 2 * e11 + 2.0 * b[:, :, 0] * c[:, :, 0] * e01
+        e = b ** 2 * e00 + c ** 2 * e11 + 2.0 * b * c * e01
         self._fatigue_energy_fix = np.sqrt(np.sum(fresh ** 2, axis=0) / e)  # [alphas, classes]
 
     def _build_interference(self, rng: np.random.Generator) -> None:
