@@ -384,6 +384,12 @@ class JournalReader:
             raise self._damaged("emg", f"a chunk time is not a number: {exc}") from None
         return t0, np.concatenate(chunks)
 
+    def emg_chunk_times(self) -> dict[str, np.ndarray]:
+        """Per EMG chunk (the rows :meth:`emg` concatenates, same order): first and last sample
+        time ``t0``, ``t1`` (s) and sample count ``n``, so each sample's time can be rebuilt."""
+        rows = self._numeric("emg", self._rows("emg", "SELECT t0, t1, n FROM emg ORDER BY id"), 3)
+        return {"t0": rows[:, 0], "t1": rows[:, 1], "n": rows[:, 2].astype(np.int64)}
+
     def _numeric(self, table: str, rows: list, width: int) -> np.ndarray:
         try:
             return np.array(rows, dtype=float).reshape(-1, width)

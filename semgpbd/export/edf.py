@@ -1,0 +1,152 @@
+"""EDF+ export of the EMG, its RMS envelopes, CC and hand closure (``edfio``), with the
+programming events as EDF+ annotations. docs/export.md says how the values are stored.
+
+EDF keeps 16-bit integers per sample and, per signal, a physical range whose ends are written
+as 8-character decimals. Lossless EMG: when the journaled samples lie on an ADC lattice
+(every sample an integer multiple of one step, as an armband's converter delivers them), the
+digital values are those integers and the physical range is chosen as ±D·step with D the
+largest count ≤ 32767 whose ±D·step prints in 8 characters to 1e-9, so every sample reads
+back as its converter count times the step: the journal's float32 value to within 2 ulps
+(float32 samples computed as count × step sit up to an ulp off the exact product), the
+summary's ``emg_lossless``. Samples on no lattice (or one
+wider than 16 bits) are scaled to ±(peak rounded up) over ±32767, an error of at most half
+that step, which the export summary reports (``emg_max_error_uV``).
+
+One data record holds ``r`` EMG samples and one CC sample (``r`` = EMG rate / estimate rate,
+5 for a 1 kHz armband with estimates every 5th sample), so both streams keep their own rate
+and their sample counts; the record duration is ``r`` / EMG rate.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+from pathlib import Path
+
+import numpy as np
+
+from semgpbd.export.output import missing_extra
+from semgpbd.export.timeline import ExportError, Timeline, event_text
+
+__all__ = ["write_edf", "emg_physical_range"]
+
+_DMAX = 32767
+
+
+def _dec8(v: float) -> float:
+    """``v`` as the nearest decimal that prints in at most 8 characters (v > 0)."""
+    ip = len(str(int(math.floor(v))))
+    dec = max(0, 8 - 1 - ip) if ip < 8 else 0
+    return round(v, dec)
+
+
+def emg_physical_range(x_uv: np.ndarray) -> tuple[float, int]:
+    """(physical max P in µV, digital max D) for one channel: stored as physical [-P, P] over
+    digital [-D, D]; on an ADC lattice P/D is the lattice step to 1e-9 (the digital values
+    are the converter's counts), else P is the peak rounded up over D = 32767."""
+    x = np.asarray(x_uv, dtype=np.float64)
+    nz = np.abs(x[x != 0])
+    if nz.size:
+        k = np.rint(x / nz.min())
+        kmax = float(np.max(np.abs(k)))
+        if kmax <= _DMAX:
+            step = float(np.dot(k, x) / np.dot(k, k))     # least squares over every sample
+            if np.all(np.abs(x - k * step) <= 1e-6 * np.abs(x) + 1e-12):
+                for d in range(_DMAX, max(int(kmax), 1) - 1, -1):
+                    p = _dec8(d * step)
+                    if abs(p - d * step) <= 1e-9 * d * step:
+                        return p, d
+    peak = float(np.max(np.abs(x))) if x.size else 0.0
+    peak = peak if peak > 0 else 1.0
+    p = _dec8(peak)
+    if p < peak:
+        p = _dec8(peak * (1 + 1e-7))
+    return p, _DMAX
+
+
+def _readback_error(x_uv: np.ndarray, p: float, d: int) -> tuple[float, bool]:
+    """(worst |stored - journal| in µV, every sample within 2 float32 ulps of the journal's) for
+    [-p, p] over [-d, d]: float32 samples made as count × step in float32 arithmetic sit up to
+    an ulp off the exact lattice point the EDF stores."""
+    g = 2 * p / (2 * d)
+    back = np.clip(np.rint(x_uv / g), -d, d) * g
+    same = bool(np.all(np.abs(back - x_uv) <= 2 * np.spacing(np.abs(x_uv).astype(np.float32)).astype(float)))
+    return float(np.max(np.abs(back - x_uv))) if x_uv.size else 0.0, same
+
+
+def _uniform_rate(t: np.ndarray, what: str) -> float:
+    dt = np.diff(t)
+    if not dt.size:
+        raise ExportError(f"EDF needs at least two {what} samples")
+    med = float(np.median(dt))
+    if not (med > 0 and np.all(np.abs(dt - med) <= 0.01 * med)):
+        raise ExportError(f"the {what} samples are not evenly spaced (gaps in the session: "
+                          f"{int(np.sum(np.abs(dt - med) > 0.01 * med))} irregular steps); EDF+ "
+                          "continuous cannot hold them; export --to csv, mcap or rosbag2 instead")
+    return 1.0 / med
+
+
+def write_edf(tl: Timeline, out: Path) -> dict[str, object]:
+    try:
+        import edfio
+    except ImportError as exc:
+        raise missing_extra("edfio", exc) from None
+    if tl.emg.shape[0] == 0:
+        raise ExportError(f"journal {tl.source} ({tl.kind}) holds no EMG; EDF+ exports the EMG and CC "
+                          "of a teach session (export a replay with --to mcap, rosbag2 or csv)")
+    fs = _uniform_rate(tl.emg_t, "EMG")
+    fs = round(fs, 3)
+    signals = []
+    summary: dict[str, object] = {}
+    n_emg = tl.emg.shape[0]
+    if tl.est_t.size >= 2:
+        fs_cc = _uniform_rate(tl.est_t, "CC estimate")
+        ratio = fs / fs_cc
+        if abs(ratio - round(ratio)) > 1e-3 or round(ratio) < 1:
+            raise ExportError(f"EMG rate {fs:g} Hz is not a whole multiple of the estimate rate "
+                              f"{fs_cc:g} Hz; EDF needs whole samples per data record")
+        r = int(round(ratio))
+    else:
+        r = 1
+    n_rec = max(math.ceil(n_emg / r), tl.est_t.size)
+    pad_emg = n_rec * r - n_emg
+
+    def padded(a: np.ndarray, n: int) -> np.ndarray:
+        a = np.asarray(a, dtype=np.float64)
+        return a if a.size == n else np.concatenate([a, np.full(n - a.size, a[-1] if a.size else 0.0)])
+
+    worst, lossless = 0.0, True
+    for i, name in enumerate(tl.emg_channels):
+        x = tl.emg[:, i].astype(np.float64) * 1e6
+        p, d = emg_physical_range(x)
+        err, same = _readback_error(x, p, d)
+        worst, lossless = max(worst, err), lossless and same
+        signals.append(edfio.EdfSignal(padded(x, n_rec * r), fs, label=f"EMG {name}", physical_dimension="uV",
+                                       transducer_type="sEMG electrode", physical_range=(-p, p),
+                                       digital_range=(-d, d)))
+    for i, name in enumerate(tl.emg_channels):
+        x = tl.emg_rms[:, i].astype(np.float64) * 1e6
+        signals.append(edfio.EdfSignal(padded(x, n_rec * r), fs, label=f"RMS {name}", physical_dimension="uV",
+                                       prefiltering="N:mains HP:20Hz RMS:200ms"))
+    if tl.est_t.size:
+        fs_cc = fs / r
+        signals.append(edfio.EdfSignal(padded(tl.cc, n_rec), fs_cc, label="CC", physical_dimension=""))
+        signals.append(edfio.EdfSignal(padded(tl.closure, n_rec), fs_cc, label="Hand closure",
+                                       physical_dimension=""))
+    ann = [edfio.EdfAnnotation(0.0, None, f"semgpbd {tl.kind} session start; tau_CC={tl.tau_cc:g}")]
+    ann += [edfio.EdfAnnotation(max(0.0, float(e["t"])), None, event_text(e)) for e in tl.events]
+    if pad_emg or n_rec > tl.est_t.size:
+        ann.append(edfio.EdfAnnotation(n_emg / fs, None, f"semgpbd: data end (padding of {pad_emg} EMG "
+                                       f"/ {n_rec - tl.est_t.size} CC samples follows)"))
+    start = None
+    if tl.wall_start:
+        start = _dt.datetime.fromisoformat(tl.wall_start).astimezone(_dt.timezone.utc)
+    edf = edfio.Edf(signals, data_record_duration=r / fs, annotations=ann,
+                    recording=edfio.Recording(startdate=start.date() if start else None,
+                                              equipment_code="semgpbd"),
+                    starttime=start.time().replace(tzinfo=None, microsecond=0) if start else None)
+    edf.write(out)
+    summary.update({"emg_samples": n_emg, "cc_samples": int(tl.est_t.size), "annotations": len(ann),
+                    "emg_rate_hz": fs, "record_s": r / fs, "emg_max_error_uV": worst, "emg_lossless": lossless,
+                    "padding_samples": pad_emg})
+    return summary
