@@ -18,6 +18,17 @@ the samples alone (pure, clock-free: times are sample times):
   in the battery — so programming still works, but the CC scale (continuous compliance)
   no longer is what was calibrated.
 
+- **over-range co-contraction** — both activations (u / k, seed 001 eqs. 9-10) stay above
+  ``rescale_over`` (1.1) for ``rescale_window_s``: the person co-contracts harder than the
+  calibrated maximal stiffening, which a rising amplitude explains far better than a
+  stronger person (sweat lowers the electrode impedance, fatigue raises the amplitude at a
+  given force: Merletti & Parker 2004). Left alone the CC scale drifts up and relaxed
+  guiding reaches τ (false programming requests). The drive scalings are raised so that
+  this contraction reads 1 (:attr:`QualityStatus.rescale`; the session rebuilds its
+  estimator): only ever upward — a lower CC can miss a programming action, never make
+  one — and at most ``rescale_max`` times the calibrated ones; reaching that bound raises a
+  ``recalibrate`` event.
+
 Weak contractions are not judged: there the envelope is the noise floor plus the few
 superficial motor units right under each electrode, which no two-synergy model explains
 (residual 0.3-0.6 on the typical simulated armband at 10-30 % activity, 0.06-0.15 above
@@ -77,6 +88,12 @@ class QualitySettings:
     shift_window_s: float = 30.0
     #: degraded state is kept this long (s) after the last bad chunk
     hold_s: float = 0.3
+    #: raise the drive scalings when both activations exceed this for ``rescale_window_s``
+    #: (0 switches the renormalisation off)
+    rescale_over: float = 1.1
+    rescale_window_s: float = 0.5
+    #: the drive scalings never grow beyond this many times the calibrated ones
+    rescale_max: float = 2.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.hold_fsm, bool):
@@ -88,6 +105,10 @@ class QualitySettings:
         _finite("shift_after_s", self.shift_after_s, 0.1, 3600.0)
         _finite("shift_window_s", self.shift_window_s, self.shift_after_s, 3600.0)
         _finite("hold_s", self.hold_s, 0.0, 60.0)
+        if _finite("rescale_over", self.rescale_over, 0.0, 10.0) and self.rescale_over < 1.0:
+            raise ValueError(f"quality.rescale_over must be 0 (off) or >= 1, got {self.rescale_over!r}")
+        _finite("rescale_window_s", self.rescale_window_s, 0.05, 60.0)
+        _finite("rescale_max", self.rescale_max, 1.0, 100.0)
 
     @classmethod
     def from_config(cls, section: dict | None) -> "QualitySettings":
@@ -107,6 +128,8 @@ class QualityStatus:
     reasons: list[str] = field(default_factory=list)
     residual: float = 0.0
     recalibrate: bool = False  # true on the chunk that raised the recalibrate event
+    #: new drive scalings (k_ext, k_flex) to use from the next chunk, or None
+    rescale: tuple[float, float] | None = None
     events: list[dict[str, Any]] = field(default_factory=list)
 
 
@@ -134,6 +157,12 @@ class QualityMonitor:
         self.recalibrate_count = 0
         self._recal_pending = False
         self.events: list[dict[str, Any]] = []
+        self.k0 = (float(calibration.k_ext), float(calibration.k_flex))
+        self.k = self.k0
+        self._rs_n = 0
+        self._rs_sum = np.zeros(2)
+        self._rs_capped = False
+        self.rescale_count = 0
 
     # ----------------------------------------------------------------------------------------
     def _clipped(self, raw: np.ndarray) -> list[int]:
@@ -155,8 +184,46 @@ class QualityMonitor:
         lim = max(3, self.settings.clip_fraction * b.shape[0])
         return [int(c) for c in np.flatnonzero(at >= lim)]
 
-    def update(self, t: np.ndarray, raw: np.ndarray, envelope: np.ndarray) -> QualityStatus:
-        """Judge one chunk: sample times ``t`` [n] (s), raw [n, L] and envelope [n, L] (V)."""
+    def _rescale(self, t_end: float, n: int, estimate, events: list) -> tuple[float, float] | None:
+        s = self.settings
+        if not s.rescale_over or estimate is None:
+            return None
+        a = np.stack([np.asarray(estimate.a_ext, dtype=float), np.asarray(estimate.a_flex, dtype=float)], 1)
+        if not (a.min(axis=0) > s.rescale_over).all():  # both, every sample (NaN: no)
+            self._rs_n, self._rs_sum = 0, np.zeros(2)
+            return None
+        self._rs_n += n
+        self._rs_sum += a.sum(axis=0)
+        if self._rs_n < s.rescale_window_s * self.fs:
+            return None
+        mean = self._rs_sum / self._rs_n
+        self._rs_n, self._rs_sum = 0, np.zeros(2)
+        k = np.array(self.k) * mean  # this contraction now reads 1
+        cap = np.array(self.k0) * s.rescale_max
+        capped = bool((k > cap).any())
+        k = np.minimum(k, cap)
+        if not (np.isfinite(k).all() and (k > 0).all()):
+            return None
+        old, self.k = self.k, (float(k[0]), float(k[1]))
+        if self.k == old:
+            return None
+        self.rescale_count += 1
+        events.append({"t": t_end, "kind": "rescaled",
+                       "reason": f"co-contraction {mean.min():.2f}x the calibrated maximum: drive scalings "
+                                 f"x{self.k[0] / self.k0[0]:.2f} / x{self.k[1] / self.k0[1]:.2f} of the "
+                                 "calibration"})
+        if capped and not self._rs_capped:
+            self._rs_capped = True
+            self.recalibrate_count += 1
+            events.append({"t": t_end, "kind": "recalibrate",
+                           "reason": f"the EMG amplitude has grown beyond {s.rescale_max:g}x the calibrated "
+                                     "maximal stiffening (sweat, fatigue, gain): recalibrate"})
+        return self.k
+
+    def update(self, t: np.ndarray, raw: np.ndarray, envelope: np.ndarray,
+               estimate=None) -> QualityStatus:
+        """Judge one chunk: sample times ``t`` [n] (s), raw [n, L] and envelope [n, L] (V), and
+        the estimate made from it (for the over-range renormalisation; optional)."""
         s = self.settings
         n = len(t)
         if n == 0:
@@ -187,6 +254,7 @@ class QualityMonitor:
                                      "skin contact changed; recalibrate"})
         if not self._active_bad:
             self._recal_pending = False
+        rescale = self._rescale(t_end, n, estimate, events)
         if reasons:
             self._bad_until = t_end + s.hold_s
         degraded = t_end < self._bad_until
@@ -197,4 +265,6 @@ class QualityMonitor:
         if degraded:
             self.degraded_s += dt
         self.events.extend(events)
-        return QualityStatus(degraded, reasons, residual, recal, events)
+        return QualityStatus(degraded, reasons, residual,
+                             recalibrate=recal or any(e["kind"] == "recalibrate" for e in events),
+                             rescale=rescale, events=events)

@@ -73,6 +73,10 @@ class Condition:
             return {"conditions": "none"}
         if self.name == "all":
             return {"conditions": severity}
+        if self.name == "all_but_link_adc":
+            keep = ec.preset_options("none")
+            return {"conditions": severity, **{o: keep[o] for c in ("clipping", "dropouts")
+                                               for o in ec.CONDITION_OPTIONS[c]}}
         return {"conditions": "none", **ec.condition_options(self.name, severity)}
 
     def session_options(self, severity: str) -> dict[str, Any]:
@@ -97,6 +101,8 @@ def _conditions() -> tuple[Condition, ...]:
                          after_calibration={"typical": {"electrode_shift_deg": 3.0},
                                             "severe": {"electrode_shift_deg": 20.0}}))
     out.append(Condition("all", "every condition at once (the typical preset is the default of emg/sim)"))
+    out.append(Condition("all_but_link_adc", "every condition at once except clipping and dropouts "
+                         "(which make the calibration refuse at severe): what reaches the session"))
     return tuple(out)
 
 

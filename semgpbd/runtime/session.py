@@ -88,12 +88,22 @@ class ProgrammingSession:
         sched = self.scheduler
         status = None
         if self.quality is not None:
-            status = self.quality.update(t, raw, env)
+            status = self.quality.update(t, raw, env, est)
             self.quality_events.extend(status.events)
             if status.recalibrate:
                 from semgpbd.emg.quality import RECALIBRATE_PATTERN
 
                 commands += sched.play(float(t[-1]), RECALIBRATE_PATTERN)
+            if status.rescale is not None:
+                # renormalised drive scalings from the next chunk on (see semgpbd.emg.quality)
+                import dataclasses
+
+                from semgpbd.emg.estimator import CoContractionEstimator
+
+                est_old = self.pipeline.estimator
+                cal = dataclasses.replace(est_old.calibration, k_ext=status.rescale[0],
+                                          k_flex=status.rescale[1])
+                self.pipeline.estimator = CoContractionEstimator(cal, est_old.deadzone)
         if status is not None and status.degraded and self.quality.settings.hold_fsm \
                 and self.mode == "fsm" and len(t):
             # hold: the FSM gets no sample, and is told the time so that it stalls into Hold

@@ -153,7 +153,7 @@ class _StubMonitor:
         self.t0, self.t1 = t0, t1
         self.settings = QualitySettings()
 
-    def update(self, t, raw, env):
+    def update(self, t, raw, env, estimate=None):
         bad = self.t0 <= float(t[-1]) < self.t1
         return QualityStatus(bad, ["stub"] if bad else [], events=[])
 
@@ -196,3 +196,56 @@ def test_a_degraded_signal_holds_the_fsm(sim_calibration):
     assert "stall" in held and "resume" in held
     assert held.index("stall") < held.index("resume")
     assert [k for k in held if k in ("gripper", "compliance")] == ["compliance"]
+
+
+class _Est:
+    def __init__(self, a_ext, a_flex, n):
+        self.a_ext = np.full(n, a_ext)
+        self.a_flex = np.full(n, a_flex)
+
+
+def _feed_est(mon, a_ext, a_flex, seconds, t0=0.0, chunk=50):
+    cal = mon.cal
+    out = []
+    for a in range(0, int(round(seconds * FS)), chunk):
+        t = t0 + (a + np.arange(chunk)) / FS
+        env = np.tile(cal.synergies @ np.array([0.5e-4, 0.5e-4]), (chunk, 1))
+        out.append(mon.update(t, np.zeros((chunk, 8)), env, _Est(a_ext, a_flex, chunk)))
+    return out
+
+
+def test_co_contraction_beyond_the_calibrated_maximum_raises_the_scalings():
+    mon = QualityMonitor(_calibration())
+    st = _feed_est(mon, 1.3, 1.25, 0.5)
+    new = [s.rescale for s in st if s.rescale is not None]
+    assert len(new) == 1
+    assert new[0] == pytest.approx((1.3e-4, 1.25e-4))
+    assert [e["kind"] for e in mon.events] == ["rescaled"]
+    # within the calibrated range, or only one drive high (a hard grasp, not co-contraction)
+    mon2 = QualityMonitor(_calibration())
+    _feed_est(mon2, 1.05, 1.05, 2.0)
+    _feed_est(mon2, 2.0, 0.3, 2.0, t0=2.0)
+    assert mon2.rescale_count == 0 and mon2.k == mon2.k0
+
+
+def test_rescaling_is_bounded_and_then_asks_for_recalibration():
+    mon = QualityMonitor(_calibration(), QualitySettings(rescale_max=1.5))
+    _feed_est(mon, 3.0, 3.0, 0.5)
+    assert mon.k == pytest.approx((1.5e-4, 1.5e-4))
+    assert [e["kind"] for e in mon.events] == ["rescaled", "recalibrate"]
+    assert QualityMonitor(_calibration(), QualitySettings(rescale_over=0.0)).update(
+        np.arange(50) / FS, np.zeros((50, 8)), np.zeros((50, 8)), _Est(3.0, 3.0, 50)).rescale is None
+
+
+def test_the_session_uses_the_rescaled_scalings(sim_calibration):
+    from semgpbd.runtime.session import ProgrammingSession
+
+    mon = QualityMonitor(sim_calibration, QualitySettings(rescale_window_s=0.05))
+    s = ProgrammingSession(sim_calibration, spec=FilterSpec(sample_rate=FS), quality=mon)
+    k0 = s.pipeline.estimator.calibration.k_ext
+    rng = np.random.default_rng(4)
+    big = rng.normal(0, 1e-3, (2000, sim_calibration.channels))  # far beyond the calibrated stiffening
+    for a in range(0, 2000, 50):
+        s.process((a + np.arange(50)) / FS, big[a:a + 50])
+    assert mon.rescale_count >= 1
+    assert s.pipeline.estimator.calibration.k_ext == pytest.approx(mon.k[0]) and mon.k[0] > k0

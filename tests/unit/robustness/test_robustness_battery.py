@@ -51,7 +51,10 @@ def test_condition_table_comes_from_the_simulated_armband():
     from semgpbd_sim import emg_conditions as ec
 
     names = [c.name for c in conditions()]
-    assert names == list(ec.CONDITIONS) + ["bump", "all"]
+    assert names == list(ec.CONDITIONS) + ["bump", "all", "all_but_link_adc"]
+    most = condition("all_but_link_adc").options("severe")
+    assert most["conditions"] == "severe" and most["packet_loss_pct"] == 0 and most["full_scale_mv"] == \
+        ec.preset_options("none")["full_scale_mv"]
     bump = condition("bump")
     # calibrated on the clean armband, the session on the same armband knocked round
     assert bump.options("severe") == {"conditions": "none"}
