@@ -50,7 +50,7 @@ def export_timeline(tl: Timeline, fmt: str, target: Path, *, force: bool = False
     else:
         from semgpbd.export.csv import write_csv as write
     is_dir = fmt in ("rosbag2", "csv")
-    with atomic_output(target, is_dir=is_dir, force=force) as tmp:
+    with atomic_output(target, is_dir=is_dir, force=force, make_dir=fmt != "rosbag2") as tmp:
         counts = write(tl, tmp)
     return {"journal": str(tl.source), "format": fmt, "path": str(target), "kind": tl.kind,
             "streams": counts, **({"storage": rosbag_storage} if fmt == "rosbag2" else {})}

@@ -53,15 +53,16 @@ def missing_extra(package: str, exc: ImportError):
 
 
 @contextlib.contextmanager
-def atomic_output(target: Path, *, is_dir: bool, force: bool) -> Iterator[Path]:
-    """Yield a temporary path to write; on success it replaces ``target``."""
+def atomic_output(target: Path, *, is_dir: bool, force: bool, make_dir: bool = True) -> Iterator[Path]:
+    """Yield a temporary path to write (for a directory output, created unless ``make_dir`` is
+    False: the writer makes it); on success it replaces ``target``."""
     target = Path(target)
     check_target(target, force=force)
     parent = target.parent if str(target.parent) else Path(".")
     holder = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent))
     tmp = holder / target.name
     try:
-        if is_dir:
+        if is_dir and make_dir:
             tmp.mkdir()
         yield tmp
         if not (tmp.exists()):
