@@ -18,8 +18,8 @@ from semgpbd.clock import Clock, MonotonicClock, SimClock
 from semgpbd.config import Config, check_options, default_config, load_config
 from semgpbd.errors import (BackendNotFoundError, BackendUnavailableError, CalibrationError,
                             ConfigError, DeviceError, DeviceFaultError, DeviceTimeoutError,
-                            EmgInputError, NotConnectedError, ProgramFormatError, ProtocolError,
-                            SafetyStop, SemgpbdError, UnclosedDeviceWarning)
+                            EmgInputError, NotConnectedError, PreflightError, ProgramFormatError,
+                            ProtocolError, SafetyStop, SemgpbdError, UnclosedDeviceWarning)
 from semgpbd.hookspecs import hookimpl
 from semgpbd.registry import get_registry
 
@@ -29,7 +29,7 @@ __all__ = ["open_device", "create_device", "load_config", "default_config", "Con
            "Clock", "MonotonicClock", "SimClock", "get_registry", "SemgpbdError", "ConfigError",
            "BackendNotFoundError", "BackendUnavailableError", "DeviceError", "NotConnectedError",
            "DeviceTimeoutError", "ProtocolError", "DeviceFaultError", "EmgInputError",
-           "CalibrationError", "ProgramFormatError", "SafetyStop", "UnclosedDeviceWarning",
+           "CalibrationError", "ProgramFormatError", "PreflightError", "SafetyStop", "UnclosedDeviceWarning",
            "__version__"]
 
 
