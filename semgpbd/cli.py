@@ -777,6 +777,23 @@ def cmd_program(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    """``semgpbd export JOURNAL... --to mcap|rosbag2|edf|csv [--out P] [--force]`` (docs/export.md)."""
+    from semgpbd.export.command import run_export
+
+    cfg = _config(args)
+    doc = run_export(args.journals, args.to, args.out, force=args.force, storage=args.storage,
+                     tau_cc=cfg.get("programming.tau_cc"), emg_section=cfg.section("emg"),
+                     progress=_progress(args))
+
+    def human():
+        for d in doc["exports"]:
+            print(f"{d['journal']} ({d['kind']}) -> {d['path']} ({d['format']})")
+
+    _emit(args, doc, human)
+    return 0
+
+
 def cmd_bench(args) -> int:
     from benchmarks.suite import run_all
 
@@ -1019,6 +1036,16 @@ def build_parser() -> argparse.ArgumentParser:
                                                "with .teach.journal replaced by .json)")
     s.add_argument("--force", action="store_true", help="replace an existing --out")
     s.set_defaults(func=cmd_program)
+
+    s = sub.add_parser("export", parents=[common],
+                       help="export session journals to MCAP, rosbag2, EDF+ or CSV (docs/export.md)")
+    s.add_argument("journals", nargs="+", metavar="JOURNAL", help="teach or replay journal(s)")
+    s.add_argument("--to", required=True, metavar="FORMAT", help="mcap | rosbag2 | edf | csv")
+    s.add_argument("--out", default=None, help="output (one journal only; default: beside the journal, "
+                                               ".journal replaced by .mcap/.rosbag2/.edf/.csv.d)")
+    s.add_argument("--storage", default="sqlite3", help="rosbag2 storage: sqlite3 (default) or mcap")
+    s.add_argument("--force", action="store_true", help="replace an existing output")
+    s.set_defaults(func=cmd_export)
 
     s = sub.add_parser("bench", parents=[common], help="measure performance against baselines")
     s.add_argument("--quick", action="store_true", help="fewer repetitions")

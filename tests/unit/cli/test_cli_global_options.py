@@ -75,6 +75,7 @@ LOADS_CONFIG = {
     "devices": [], "calibrate": [], "monitor": [], "stream": ["--seconds", "0.1"],
     "demo": ["cc-sim"], "teach": [], "replay": ["P.json"], "report": ["S"], "bench": ["--quick"],
     "config": [], "program": ["--from-journal", "J.teach.journal"],
+    "export": ["J.teach.journal", "--to", "csv"],
 }
 
 
