@@ -135,6 +135,28 @@ KEYS: tuple[Key, ...] = (
     Key("feedback.rho_min", "float", "", 0, 1, "continuous mode: vibration intensity at full "
         "co-contraction"),
     Key("feedback.rho_max", "float", "", 0, 1, "continuous mode: vibration intensity when relaxed"),
+    # [quality] online sEMG signal-quality monitor (semgpbd.emg.quality, docs/robustness.md)
+    Key("quality.enabled", "bool", "", None, None, "run the signal-quality monitor in every "
+        "programming session"),
+    Key("quality.hold_fsm", "bool", "", None, None, "hold the programming FSM while the signal is "
+        "degraded (clipping)"),
+    Key("quality.clip_window_s", "float", "s", 0.01, 10, "window over which clipping is counted"),
+    Key("quality.clip_fraction", "float", "", 1e-4, 1, "share of a window's samples at a channel's "
+        "extreme that counts as clipping", safety=True),
+    Key("quality.max_residual", "float", "", 0.01, 1, "synergy residual above which a strong "
+        "contraction is unexplained (armband moved)"),
+    Key("quality.min_activity", "float", "", 0, 10, "envelope / calibrated stiffened envelope below "
+        "which the residual is not judged"),
+    Key("quality.shift_after_s", "float", "s", 0.1, _HOUR, "strong unexplained contraction (within "
+        "shift_window_s) that raises a recalibrate event"),
+    Key("quality.shift_window_s", "float", "s", 0.1, _HOUR, "window of shift_after_s"),
+    Key("quality.hold_s", "float", "s", 0, 60, "degraded is kept this long after the last bad chunk"),
+    Key("quality.rescale_over", "float", "", 0, 10, "both activations above this for "
+        "rescale_window_s raise the drive scalings (0: off; else >= 1)"),
+    Key("quality.rescale_window_s", "float", "s", 0.05, 60, "how long the over-range co-contraction "
+        "must last"),
+    Key("quality.rescale_max", "float", "", 1, 100, "the drive scalings grow at most this many times "
+        "the calibrated ones", safety=True),
     # [control] Cartesian impedance (seed 000 eqs 2 and 4): x, y, z, rx, ry, rz
     Key("control.stiff", "float[6]", "N/m x3, N·m/rad x3", 0, 20000, "stiffness for teleoperation "
         "and low-compliance replay", lo_open=True, safety=True),
@@ -211,6 +233,12 @@ RULES: tuple[Rule, ...] = (
     Rule(("feedback.short_s", "feedback.long_s"),
          lambda v: v["feedback.short_s"] < v["feedback.long_s"],
          "feedback.short_s must be shorter than feedback.long_s (the patterns are told apart by length)"),
+    Rule(("quality.shift_after_s", "quality.shift_window_s"),
+         lambda v: v["quality.shift_after_s"] <= v["quality.shift_window_s"],
+         "quality.shift_after_s must not exceed quality.shift_window_s"),
+    Rule(("quality.rescale_over",),
+         lambda v: v["quality.rescale_over"] == 0 or v["quality.rescale_over"] >= 1,
+         "quality.rescale_over must be 0 (off) or >= 1"),
     Rule(("feedback.rho_min", "feedback.rho_max"),
          lambda v: v["feedback.rho_min"] <= v["feedback.rho_max"],
          "feedback.rho_min must not exceed feedback.rho_max"),

@@ -52,8 +52,18 @@ def session_parts_from_config(cfg: Config) -> dict[str, Any]:
                           key="programming", path=cfg.path) from None
     patterns = feedback_patterns(short_s=fb["short_s"], long_s=fb["long_s"], gap_s=fb["gap_s"],
                                  fb4_gap_s=fb["fb4_gap_s"])
-    return {"mode": mode, "fsm": fsm_cfg, "patterns": patterns, "rho_min": fb["rho_min"],
-            "rho_max": fb["rho_max"]}
+    parts = {"mode": mode, "fsm": fsm_cfg, "patterns": patterns, "rho_min": fb["rho_min"],
+             "rho_max": fb["rho_max"]}
+    qsec = cfg.data.get("quality", {})
+    if qsec.get("enabled", False):
+        from semgpbd.emg.quality import QualitySettings
+
+        try:
+            parts["quality"] = QualitySettings.from_config(qsec)
+        except ValueError as exc:
+            raise ConfigError(f"[quality] in {cfg.path or '<embedded default>'}: {exc}",
+                              key="quality", path=cfg.path) from None
+    return parts
 
 
 class ProgrammingSession:
@@ -63,8 +73,13 @@ class ProgrammingSession:
                  mode: str = "fsm", fsm: FsmConfig | None = None, patterns=None,
                  rho_min: float = 0.0, rho_max: float = 1.0, quality=None) -> None:
         self.pipeline = EmgPipeline(calibration, spec)
-        #: optional :class:`semgpbd.emg.quality.QualityMonitor`: while it reports the signal
-        #: degraded the FSM is held (no sample reaches it, so it stalls into Hold)
+        #: optional :class:`semgpbd.emg.quality.QualityMonitor` (or its QualitySettings, from
+        #: which one is made): while it reports the signal degraded the FSM is held (no sample
+        #: reaches it, so it stalls into Hold)
+        if quality is not None and not hasattr(quality, "update"):
+            from semgpbd.emg.quality import QualityMonitor
+
+            quality = QualityMonitor(calibration, quality)
         self.quality = quality
         self.quality_events: list[dict] = []
         self.mode = mode
