@@ -249,3 +249,17 @@ def test_the_session_uses_the_rescaled_scalings(sim_calibration):
         s.process((a + np.arange(50)) / FS, big[a:a + 50])
     assert mon.rescale_count >= 1
     assert s.pipeline.estimator.calibration.k_ext == pytest.approx(mon.k[0]) and mon.k[0] > k0
+
+
+def test_quality_enabled_in_the_config_puts_a_monitor_in_the_session(sim_calibration):
+    from semgpbd.config import default_config
+    from semgpbd.errors import ConfigError
+    from semgpbd.runtime.session import ProgrammingSession, session_parts_from_config
+
+    on = default_config().with_overrides({"quality": {"enabled": True, "max_residual": 0.3}})
+    s = ProgrammingSession(sim_calibration, **session_parts_from_config(on))
+    assert isinstance(s.quality, QualityMonitor) and s.quality.settings.max_residual == 0.3
+    off = default_config().with_overrides({"quality": {"enabled": False}})
+    assert ProgrammingSession(sim_calibration, **session_parts_from_config(off)).quality is None
+    with pytest.raises(ConfigError, match="shift_after_s"):
+        default_config().with_overrides({"quality": {"shift_after_s": 60.0, "shift_window_s": 30.0}})
