@@ -45,7 +45,7 @@ from scipy.special import ndtri
 
 from semgpbd.checks import check_finite
 
-from semgpbd_sim.emg_conditions import EmgConditions, make_conditions
+from semgpbd_sim.emg_conditions import EmgConditions
 
 __all__ = [
     "A_EXT", "A_FLEX", "N_CHANNELS", "Muscle", "FOREARM_MUSCLES", "MotorUnitPool", "drives",

@@ -3,7 +3,11 @@
 The subject follows a :class:`~semgpbd_sim.subject.SubjectScript` (``idle``, ``calibration``,
 ``fig2``) in sample time, or a virtual operator drives it live with :meth:`SimEmgSource.set_drive`.
 The signal comes from :class:`~semgpbd_sim.emg_model.ForearmEmgModel` (motor-unit model,
-seed 000 §II-C2) and is clipped at ``full_scale_v`` like a real ADC.
+seed 000 §II-C2) with the real-world recording conditions of
+:mod:`semgpbd_sim.emg_conditions` (default: a typical lab session; ``conditions="none"`` is the
+clean signal), then clipped at ``full_scale_v`` and quantised like a real ADC. Lost packets
+(condition ``packet_loss_pct``) are sequence gaps, as on the real backends; the motion
+artefact follows :meth:`SimEmgSource.set_artefact_drive` (e.g. :class:`ArmAcceleration`).
 
 Timing: sample ``k`` after ``start()`` carries the timestamp ``t_start + k / sample_rate``
 (``t_start`` = the clock at ``start()``). With ``realtime`` the read of a chunk waits on the
@@ -41,8 +45,11 @@ class SimEmgSource(EmgSource):
     in [1, 100000], ``script`` one of ``idle``, ``calibration``, ``fig2`` (or a
     :class:`SubjectScript`), ``realtime`` pace reads to ``clock``, ``seed`` (int >= 0, draws
     the subject), ``electrode_shift_deg`` armband rotation in [-360, 360], ``gain`` EMG
-    scale in (0, 1000], ``mains_hz`` 50 or 60. ``clock`` defaults to a SimClock (a
-    MonotonicClock when ``realtime``).
+    scale in (0, 1000], ``mains_hz`` 50 or 60 (the sessions pass ``emg.mains_hz``),
+    ``conditions`` the severity of every real-world condition (``none``, ``typical``,
+    ``severe``), and each condition's own options (``shift_mm``, ``packet_loss_pct``, ...; see
+    :data:`semgpbd_sim.emg_conditions.OPTION_SPECS`) over it. ``clock`` defaults to a SimClock
+    (a MonotonicClock when ``realtime``).
     """
 
     backend = "sim"

@@ -17,7 +17,7 @@ import scipy.stats as st
 from semgpbd_sim.emg_conditions import (CONDITION_OPTIONS, CONDITIONS, OPTION_SPECS, SEVERITIES,
                                         EmgConditions, condition_options, make_conditions,
                                         preset_options)
-from semgpbd_sim.emg_model import FOREARM_RADIUS_MM, N_CHANNELS, ForearmEmgModel
+from semgpbd_sim.emg_model import FOREARM_RADIUS_MM, ForearmEmgModel
 from semgpbd_sim.emg_source import ArmAcceleration, SimEmgSource
 
 FS = 1000.0
