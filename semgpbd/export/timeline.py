@@ -143,6 +143,9 @@ def load_timeline(path: str | os.PathLike, *, tau_cc: float, emg_section: dict[s
         rob = r.robot()
         events = r.events()
         feedback = r.feedback()
+    # by time (stable: journal order within one stamp), so every topic's times increase
+    events = sorted(events, key=lambda e: e["t"])
+    feedback = sorted(feedback, key=lambda f: f["t"])
     if int(chunks["n"].sum()) != emg.shape[0]:
         raise ProgramFormatError(f"journal {path}: table 'emg' chunk sizes add up to "
                                  f"{int(chunks['n'].sum())} samples, the data hold {emg.shape[0]}",
