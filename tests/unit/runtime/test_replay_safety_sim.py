@@ -57,3 +57,20 @@ def test_the_journal_keeps_the_peak_the_limit_was_checked_against(wall_file, cap
     assert f"{peak:.1f} N" in result["safety_stop"]
     # the test-bed's own figure, under its own name
     assert result["scene_peak_force_n"] == doc["scene"]["peak_force_n"] > 0
+
+
+def test_a_replay_that_completes_safely_but_misses_the_task_exits_1(tmp_path, wall, capsys):
+    """On the simulated wiring test-bed, ``success`` (and the exit code) is the task's: a
+    program that runs to its end without a stop but does not do the task (here a descent
+    clear of the plate: nothing grasped, nothing inserted) exits 1 with ``completed`` true and
+    no safety stop (README "Exit codes", docs/replay-safety.md)."""
+    from semgpbd.cli import main
+    from semgpbd.storage.program_file import save_program
+
+    path = tmp_path / "partial.json"
+    save_program(wall.program(z_end=0.13), path)
+    code = main(["replay", str(path), "--json", "-q"])
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["completed"] is True and doc["safety_stop"] is None
+    assert doc["success"] is False and doc["scene"]["success"] is False
+    assert code == 1
