@@ -55,7 +55,11 @@ def test_replay_on_the_kuka_emulator_matches_the_sim_replay(program, make_kuka_s
     assert code == 0, (kuka["safety_stop"], k)
     assert k["completed"] and s["completed"] and kuka["safety_stop"] is None and sim["safety_stop"] is None
     assert k["ticks"] == s["ticks"] and k["gripper_actions"] == s["gripper_actions"]
-    assert k["max_tracking_error_m"] < 0.010 and abs(k["max_tracking_error_m"] - s["max_tracking_error_m"]) < 0.005
+    # the emulator's physics runs on the wall clock: on a starved machine it drops time
+    # (slips) and the arm lags its set-points; the figures say whether that happened
+    assert k["max_tracking_error_m"] < 0.010 and abs(k["max_tracking_error_m"] - s["max_tracking_error_m"]) < 0.005, \
+        {"kuka_m": k["max_tracking_error_m"], "sim_m": s["max_tracking_error_m"], "emulator_slips": emu.slips,
+         "emulator_slipped_s": emu.slipped_s}
     for key in ("grasped", "gates_passed", "pin_contact", "inserted"):
         assert scene[key] == sim["scene"][key], (key, scene, sim["scene"])
     assert scene["peak_force_n"] < 20.0
