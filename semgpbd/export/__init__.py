@@ -25,10 +25,30 @@ from semgpbd.export.output import atomic_output, default_output
 from semgpbd.export.timeline import ExportError, Timeline, load_timeline
 
 __all__ = ["FORMATS", "ROSBAG_STORAGES", "ExportError", "Timeline", "load_timeline", "export_journal",
-           "default_output", "export_timeline"]
+           "default_output", "export_timeline", "require_packages"]
 
 FORMATS = ("mcap", "rosbag2", "edf", "csv")
 ROSBAG_STORAGES = ("sqlite3", "mcap")
+
+
+_PACKAGES = {"mcap": ("foxglove", "foxglove-sdk"), "rosbag2": ("rosbags.rosbag2", "rosbags"),
+             "edf": ("edfio", "edfio"), "csv": None}
+
+
+def require_packages(fmt: str) -> None:
+    """BackendUnavailableError naming ``pip install 'semgpbd[export]'`` when ``fmt``'s writer
+    package is missing (checked before any journal is read)."""
+    import importlib
+
+    from semgpbd.export.output import missing_extra
+
+    need = _PACKAGES.get(fmt)
+    if need is None:
+        return
+    try:
+        importlib.import_module(need[0])
+    except ImportError as exc:
+        raise missing_extra(need[1], exc) from None
 
 
 def export_timeline(tl: Timeline, fmt: str, target: Path, *, force: bool = False,

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from semgpbd.errors import ConfigError
-from semgpbd.export import FORMATS, ROSBAG_STORAGES, export_timeline, load_timeline
+from semgpbd.export import FORMATS, ROSBAG_STORAGES, export_timeline, load_timeline, require_packages
 from semgpbd.export.output import check_target, default_output
 from semgpbd.runtime.input_files import check_input_file
 
@@ -30,6 +30,7 @@ def run_export(journals: list[str], fmt: str, out: str | None, *, force: bool, s
     if out is not None and len(journals) > 1:
         raise ConfigError(f"--out names one output but {len(journals)} journals were given; export them "
                           "one at a time or leave --out out (each output goes beside its journal)", path="--out")
+    require_packages(fmt)
     targets = []
     for j in journals:
         check_input_file(j, "journal")
