@@ -1,0 +1,99 @@
+"""The issue's "done when" on the simulated rig: `semgpbd teach` (a 4 s demonstration: the
+virtual operator's first programming request is at ~3.7 s), `semgpbd replay`, then
+`semgpbd export` of both journals to every format, each read back with an independent reader
+and compared with the journal itself. ~20 s, most of it the calibration and the teach."""
+
+from __future__ import annotations
+
+import io
+import json
+from contextlib import redirect_stdout
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from semgpbd.cli import main
+from semgpbd.export.timeline import to_ns
+from semgpbd.storage.journal import JournalReader
+
+
+@pytest.fixture(scope="module")
+def sessions(tmp_path_factory):
+    d = tmp_path_factory.mktemp("e2e")
+    prog = d / "p.json"
+    assert main(["teach", "-q", "--out", str(prog), "--calibration", str(d / "cal.json"),
+                 "--max-seconds", "4"]) == 0
+    with redirect_stdout(io.StringIO()):
+        main(["replay", "-q", str(prog)])  # 1 (the short demonstration fails the task) is fine
+    teach, replay = d / "p.teach.journal", d / "p.replay.journal"
+    assert teach.is_file() and replay.is_file()
+    outs = {}
+    for fmt in ("mcap", "rosbag2", "edf", "csv"):
+        buf = io.StringIO()
+        with redirect_stdout(buf):
+            assert main(["export", str(teach), "--to", fmt, "--json", "-q"]) == 0
+        outs[("teach", fmt)] = Path(json.loads(buf.getvalue())["exports"][0]["path"])
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        assert main(["export", str(replay), "--to", "rosbag2", "--storage", "mcap", "--json", "-q"]) == 0
+    outs[("replay", "rosbag2")] = Path(json.loads(buf.getvalue())["exports"][0]["path"])
+    return {"teach": teach, "replay": replay, "outs": outs}
+
+
+def _journal(path):
+    with JournalReader(path) as r:
+        _, emg = r.emg()
+        return {"emg": emg, "est": r.estimates(), "robot": r.robot(), "events": r.events()}
+
+
+def test_teach_mcap_counts_and_values_equal_the_journal(sessions):
+    from mcap.reader import make_reader
+
+    j = _journal(sessions["teach"])
+    assert j["emg"].shape[0] > 3000 and len(j["robot"]["t"]) > 900
+    counts: dict[str, int] = {}
+    raw = []
+    with open(sessions["outs"][("teach", "mcap")], "rb") as fh:
+        for _, ch, m in make_reader(fh).iter_messages(log_time_order=False):
+            counts[ch.topic] = counts.get(ch.topic, 0) + 1
+            if ch.topic == "/emg/raw":
+                raw.append(json.loads(m.data)["channels"])
+            if ch.topic == "/tf" and counts[ch.topic] == len(j["robot"]["t"]):
+                assert m.log_time == to_ns(j["robot"]["t"][-1])
+    assert counts["/emg/raw"] == j["emg"].shape[0] and counts["/cc"] == len(j["est"]["t"])
+    assert counts["/tf"] == counts["/tcp_pose"] == len(j["robot"]["t"])
+    assert counts["/events"] == len(j["events"]) >= 2   # the phases and the FB#1 request
+    np.testing.assert_array_equal(np.array(raw, dtype=np.float32), j["emg"])
+
+
+def test_teach_rosbag2_and_replay_bag(sessions):
+    from rosbags.highlevel import AnyReader
+
+    for kind in ("teach", "replay"):
+        j = _journal(sessions[kind])
+        with AnyReader([sessions["outs"][(kind, "rosbag2")]]) as r:
+            counts = {c.topic: c.msgcount for c in r.connections}
+            times = [t for c, t, _ in r.messages(connections=[c for c in r.connections if c.topic == "/tcp_pose"])]
+        assert counts["/tcp_pose"] == len(j["robot"]["t"])
+        np.testing.assert_array_equal(times, to_ns(j["robot"]["t"]))
+        if kind == "teach":
+            assert counts["/emg/raw"] == j["emg"].shape[0]
+
+
+def test_teach_edf_and_csv(sessions):
+    import csv
+
+    import pyedflib
+
+    j = _journal(sessions["teach"])
+    f = pyedflib.EdfReader(str(sessions["outs"][("teach", "edf")]))
+    try:
+        assert f.getNSamples()[0] == j["emg"].shape[0]
+        np.testing.assert_allclose((f.readSignal(0) * 1e-6).astype(np.float32), j["emg"][:, 0],
+                                   rtol=2 * 2.0 ** -23, atol=0)
+        assert any(t.startswith("FB#1 request") for t in f.readAnnotations()[2])
+    finally:
+        f.close()
+    with open(sessions["outs"][("teach", "csv")] / "robot.csv", newline="") as fh:
+        assert sum(1 for _ in csv.reader(fh)) - 1 == len(j["robot"]["t"])
