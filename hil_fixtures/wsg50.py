@@ -374,7 +374,9 @@ class Wsg50Emulator(TcpEmulator[Wsg50Event]):
         # default), so homing has a real distance to drive
         if width_mm is None:
             width_mm = limits.stroke if referenced else limits.stroke / 2
-        self._initial_width = width_mm
+        if not 0.0 <= width_mm <= limits.stroke:  # fails closed on NaN
+            raise ValueError(f"width_mm must be a width in [0, {limits.stroke:g}] mm (the stroke), got {width_mm!r}")
+        self._initial_width = float(width_mm)
         self._decoder = wp.FrameDecoder()
         self._g = _Gripper(referenced=referenced)
         self._motion: _Motion | None = None
@@ -795,6 +797,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--width-mm", type=float, default=None,
                     help="where the jaws start (default: open when referenced, mid-stroke when not)")
     args = ap.parse_args(argv)
+    if args.width_mm is not None and not 0.0 <= args.width_mm <= DEFAULT_LIMITS.stroke:  # NaN too
+        ap.error(f"--width-mm must be in [0, {DEFAULT_LIMITS.stroke:g}] mm (the stroke), got {args.width_mm}")
 
     def show(ev: Wsg50Event) -> None:
         if ev.name in ("OPENING", "SPEED", "FORCE", "GRASPING_STATE", "SYSTEM_STATE") and ev.args == (False, False, 0):
