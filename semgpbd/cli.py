@@ -611,6 +611,10 @@ def cmd_replay(args) -> int:
     with contextlib.ExitStack() as stack:
         devices, clock = open_session_devices(cfg, ["arm", "gripper"], stack=stack)
         arm, gripper = devices["arm"], devices.get("gripper")
+        if gripper is not None:   # the settings against this gripper's own limits, before it moves
+            from semgpbd.pbd.preflight import check_gripper
+
+            check_gripper(grip, getattr(gripper, "limits", None))
         from semgpbd.runtime.signals import gripper_safe_on_interrupt
 
         stack.enter_context(gripper_safe_on_interrupt(gripper))   # Ctrl-C/SIGTERM: motion stopped

@@ -40,7 +40,7 @@ from semgpbd.pbd.replay_plan import ReplayPlan
 from semgpbd.pbd.safety import SPEED_WINDOW, GripperSettings, SafetyLimits
 
 __all__ = ["MAX_STIFFNESS", "MAX_DAMPING", "Margin", "PreflightReport", "planned_path", "preflight",
-           "check_replay"]
+           "check_replay", "gripper_margins", "check_gripper"]
 
 #: largest Cartesian stiffness a replay may command (N/m x3, N·m/rad x3): the KUKA Sunrise
 #: and Franka Cartesian impedance limits
@@ -249,15 +249,33 @@ def preflight(program: Program, *, speed: float = 1.0, offset=(0.0, 0.0, 0.0),
     # gripper settings against the device's own limits
     actions = program.gripper_actions()
     if gripper is not None and actions and gripper_limits is not None:
-        gl = gripper_limits
-        for name, val, lim, unit, kind in (
-                ("gripper grasp width", gripper.grasp_width_m, gl.max_width, "m", "max"),
-                ("gripper open width", gripper.open_width_m, gl.max_width, "m", "max"),
-                ("gripper speed", gripper.speed_m_s, gl.max_speed, "m/s", "max"),
-                ("gripper speed", gripper.speed_m_s, getattr(gl, "min_speed", 0.0), "m/s", "min"),
-                ("gripper force", gripper.force_n, gl.max_force, "N", "max")):
-            rep.margins.append(Margin(name, float(val), float(lim), unit, kind))
+        rep.margins.extend(gripper_margins(gripper, gripper_limits))
     return rep
+
+
+def gripper_margins(gripper: GripperSettings, gripper_limits) -> list[Margin]:
+    """The gripper settings against a device's own ``GripperLimits`` (widths, speed range,
+    force)."""
+    gl = gripper_limits
+    return [Margin(name, float(val), float(lim), unit, kind) for name, val, lim, unit, kind in (
+        ("gripper grasp width", gripper.grasp_width_m, gl.max_width, "m", "max"),
+        ("gripper open width", gripper.open_width_m, gl.max_width, "m", "max"),
+        ("gripper speed", gripper.speed_m_s, gl.max_speed, "m/s", "max"),
+        ("gripper speed", gripper.speed_m_s, getattr(gl, "min_speed", 0.0), "m/s", "min"),
+        ("gripper force", gripper.force_n, gl.max_force, "N", "max"))]
+
+
+def check_gripper(gripper: GripperSettings, gripper_limits) -> None:
+    """Raise :class:`PreflightError` when the settings break the device's limits (nothing
+    to check when its limits are unknown). For the gripper moves a replay makes whether or
+    not the program has gripper actions (the opening at its start)."""
+    if gripper_limits is None:
+        return
+    rep = PreflightReport(speed=1.0, offset=(0.0, 0.0, 0.0), duration_s=0.0, ticks=0,
+                          margins=gripper_margins(gripper, gripper_limits))
+    exc = rep.error()
+    if exc is not None:
+        raise exc
 
 
 def check_replay(program: Program, **kw) -> PreflightReport:

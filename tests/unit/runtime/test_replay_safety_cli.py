@@ -101,3 +101,23 @@ def test_check_of_a_refused_program_exits_2_and_names_the_violation(step_program
     assert doc["ok"] is False and doc["violations"][0].startswith("TCP speed: 15 m/s at sample 50")
     assert len(err.strip().splitlines()) == 1 and "refused before moving" in err
     assert not no_devices
+
+
+@pytest.mark.parametrize("setting, check", [("replay.speed_m_s=0.002", "gripper speed")])
+def test_gripper_settings_the_device_cannot_do_are_refused_before_anything_moves(slow_program, setting, check,
+                                                                                 monkeypatch, capsys):
+    """Settings inside the config's ranges but outside this gripper's own limits (the sim
+    WSG 50: 5-420 mm/s; the schema's bounds are the device-independent ones) are refused once the gripper is open and before it or the arm
+    moves: exit 2, one line naming the setting and the limit, no journal. (Was: the start's
+    gripper.move raised ValueError, a traceback, and a journal ending 'crashed'.)"""
+    import semgpbd.runtime.replay as rp
+
+    moved = []
+    monkeypatch.setattr(rp, "approach", lambda *a, **kw: moved.append(a))
+    code = main(["replay", str(slow_program), "-q", "--set", setting])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "refused before moving" in err and check in err
+    assert not moved
+    assert not list(slow_program.parent.glob("*.journal*"))
