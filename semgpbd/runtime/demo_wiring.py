@@ -43,7 +43,7 @@ from semgpbd.emg.calibration import CalibrationSettings
 from semgpbd.emg.notch_highpass_rms import FilterSpec
 from semgpbd.emg.protocol import CalibrationProtocol
 from semgpbd.errors import PreflightError, SafetyStop, SemgpbdError
-from semgpbd.pbd.preflight import check_replay
+from semgpbd.pbd.preflight import check_gripper, check_replay
 from semgpbd.programming.metrics import compute_metrics
 from semgpbd.registry import get_plugin_manager
 from semgpbd.runtime.calibrate import calibrate_source
@@ -162,15 +162,23 @@ def _replay(cfg: Config, program, out: Path, name: str, spec: SubjectSpec, displ
     stop = None
     grip = _grip(cfg)
     limits = SafetyLimits.from_config(cfg.section("replay"))
-    try:   # the pre-flight before any device opens: a refused program is not approached
-        check_replay(program, limits=limits, gripper=grip, stiffness_for=lambda c: gains.gains_for("replay", c))
-    except PreflightError as exc:
+
+    def refused(exc: PreflightError) -> dict:
         return {"name": name, "displaced_mm": list(displaced_mm), "compliance": compliance,
                 "success": False, "inserted": False, "gates_passed": None, "peak_force_n": 0.0,
                 "scene_peak_force_n": None, "safety_stop": None, "refused": str(exc)}
+
+    try:   # the pre-flight before any device opens: a refused program is not approached
+        check_replay(program, limits=limits, gripper=grip, stiffness_for=lambda c: gains.gains_for("replay", c))
+    except PreflightError as exc:
+        return refused(exc)
     with contextlib.ExitStack() as stack:
         devices, clock = open_session_devices(cfg, ["arm", "gripper"], stack=stack)
         arm, gripper = devices["arm"], devices["gripper"]
+        try:   # the settings against this gripper's own limits, before it moves
+            check_gripper(grip, getattr(gripper, "limits", None))
+        except PreflightError as exc:
+            return refused(exc)
         scene = arm.world.scene
         scene.displace(displaced_mm[0] / 1000.0, displaced_mm[1] / 1000.0)
         scene.reset_monitor()

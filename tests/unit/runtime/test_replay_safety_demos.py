@@ -101,3 +101,16 @@ def test_compliance_demo_refuses_a_bad_program_before_the_approach(tmp_path, app
     with pytest.raises(PreflightError, match="speed"):
         dc.run_compliance_demo(default_config(), cycles=1, out_dir=tmp_path / "out")
     assert approaches == [], "the arm was moved to the start of a program the pre-flight refuses"
+
+
+def test_wiring_demo_refuses_gripper_settings_the_gripper_cannot_do(tmp_path, approaches, wall):
+    """replay.speed_m_s inside the schema's range but below the sim WSG 50's 5 mm/s: a
+    refused row before the gripper or the arm moves (was a ValueError from gripper.move)."""
+    import semgpbd.runtime.demo_wiring as dw
+
+    cfg = _wiring_cfg().with_overrides({"replay": {"speed_m_s": 0.002}})
+    spec = dw.subject_specs(1, 7)[0]
+    row = dw._replay(cfg, wall.program(z_end=0.13), tmp_path, "replay1", spec, (0.0, 0.0), "program")
+    assert approaches == []
+    assert row["success"] is False and "gripper speed" in row["refused"]
+    assert not (tmp_path / "replay1.journal").exists()
