@@ -18,8 +18,8 @@ the samples alone (pure, clock-free: times are sample times):
   in the battery — so programming still works, but the CC scale (continuous compliance)
   no longer is what was calibrated.
 
-- **over-range co-contraction** — both activations (u / k, seed 001 eqs. 9-10) stay above
-  ``rescale_over`` (1.1) for ``rescale_window_s``: the person co-contracts harder than the
+- **over-range co-contraction** — both activations (u / k, seed 001 eqs. 9-10), averaged
+  over each chunk, stay above ``rescale_over`` (1.1) for ``rescale_window_s``: the person co-contracts harder than the
   calibrated maximal stiffening, which a rising amplitude explains far better than a
   stronger person (sweat lowers the electrode impedance, fatigue raises the amplitude at a
   given force: Merletti & Parker 2004). Left alone the CC scale drifts up and relaxed
@@ -112,7 +112,7 @@ class QualitySettings:
 
     @classmethod
     def from_config(cls, section: dict | None) -> "QualitySettings":
-        section = section or {}
+        section = {k: v for k, v in (section or {}).items() if k != "enabled"}
         names = {f.name for f in fields(cls)}
         unknown = set(section) - names
         if unknown:
@@ -189,7 +189,7 @@ class QualityMonitor:
         if not s.rescale_over or estimate is None:
             return None
         a = np.stack([np.asarray(estimate.a_ext, dtype=float), np.asarray(estimate.a_flex, dtype=float)], 1)
-        if not (a.min(axis=0) > s.rescale_over).all():  # both, every sample (NaN: no)
+        if not (a.mean(axis=0) > s.rescale_over).all():  # both, over the chunk (NaN: no)
             self._rs_n, self._rs_sum = 0, np.zeros(2)
             return None
         self._rs_n += n
