@@ -63,3 +63,23 @@ def test_wsg50_example_against_the_emulator(capsys):
     lines = {ln.split()[0]: ln for ln in capsys.readouterr().out.splitlines()[1:]}
     assert "HOLDING" in lines["grasped"] and "30.0 mm" in lines["grasped"] and "20.0 N" in lines["grasped"]
     assert "60.0 mm" in lines["released"] and "IDLE" in lines["released"]
+
+
+def test_teach_and_replay_from_a_script(calibration, tmp_path, capsys):
+    if not calibration.exists():
+        load("calibrate_and_watch_cc").main(["--out", str(calibration), "--seconds", "0.2"])
+    prog = tmp_path / "prog.json"
+    assert load("teach_and_replay").main(["--calibration", str(calibration), "--seconds", "4",
+                                          "--out", str(prog)]) == 0
+    out = capsys.readouterr().out
+    assert "events: request" in out and "replayed: completed True" in out
+    from semgpbd.storage.journal import JournalReader
+    from semgpbd.storage.program_file import load_program
+
+    program = load_program(prog)
+    assert program.duration == pytest.approx(4.0, abs=0.01)
+    with JournalReader(tmp_path / "prog.teach.journal") as r:
+        assert [e["kind"] for e in r.events() if e["kind"] == "request"] == ["request"]
+        assert len(r.robot()["t"]) == len(program)
+    with JournalReader(tmp_path / "prog.replay.journal") as r:
+        assert r.end_is_complete and len(r.robot()["t"]) >= len(program)
