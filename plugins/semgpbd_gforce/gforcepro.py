@@ -68,8 +68,8 @@ class GForceProEmg(EmgSource):
         to scan by name, or ``fake://NAME?seed=…&script=…`` for the hil_fixtures fake armband
         behind the same BLE seam (see :mod:`hil_fixtures.gforce_peripheral`).
     ``sample_rate`` (1000), ``resolution`` (8 or 12), ``channel_mask`` (0xFF), ``packet_bytes``
-        (128): the 0x3F EMG config. The armband's limits (1 kHz at 8-bit, 500 Hz at 12-bit) are
-        **[verify]**: it answers "bad parameter" (DeviceFaultError) to what it cannot do.
+        (128): the 0x3F EMG config. The armband's limits (the vendor's code: 1 kHz at 8-bit, 500 and
+        1000 Hz at 12-bit) are **[verify]**: it answers "bad parameter" (DeviceFaultError) to what it cannot do.
     ``full_scale_v`` (2.5/1200 V, the vendor's scale)
         ± volts the ADC code range maps to (**[verify]**; :func:`~semgpbd_gforce.gforce_protocol.codes_to_volts`).
     ``connect_timeout`` (10), ``command_timeout`` (1), ``mtu`` (200; >= 132 needed)
