@@ -83,3 +83,50 @@ def test_teach_and_replay_from_a_script(calibration, tmp_path, capsys):
         assert len(r.robot()["t"]) == len(program)
     with JournalReader(tmp_path / "prog.replay.journal") as r:
         assert r.end_is_complete and len(r.robot()["t"]) >= len(program)
+
+
+def _install_plugin(site: Path) -> None:
+    """What `pip install examples/plugin_backend` leaves in site-packages: the module and a
+    dist-info whose entry_points.txt registers it in the `semgpbd` group."""
+    import shutil
+    import tomllib
+
+    site.mkdir()
+    shutil.copy(EXAMPLES / "plugin_backend" / "semgpbd_linevibro.py", site)
+    proj = tomllib.loads((EXAMPLES / "plugin_backend" / "pyproject.toml").read_text())["project"]
+    info = site / f"semgpbd_linevibro-{proj['version']}.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {proj['name']}\nVersion: {proj['version']}\n")
+    eps = proj["entry-points"]["semgpbd"]
+    (info / "entry_points.txt").write_text("[semgpbd]\n" + "".join(f"{k} = {v}\n" for k, v in eps.items()))
+
+
+def test_a_third_party_backend_registered_by_an_entry_point(tmp_path, monkeypatch):
+    import subprocess
+    import sys
+
+    import semgpbd
+    from semgpbd.programming.feedback import feedback_patterns
+    from semgpbd.registry import build_registry, make_plugin_manager
+
+    site = tmp_path / "site"
+    _install_plugin(site)
+    monkeypatch.syspath_prepend(str(site))
+    reg = build_registry(make_plugin_manager())
+    assert reg.get("vibrotactile", "linevibro").availability()[0]
+    log = tmp_path / "vib.log"
+    cfg = semgpbd.default_config().with_overrides(
+        {"devices": {"vibrotactile": {"backend": "linevibro", "options": {"path": str(log)}}}}, source="test")
+    with semgpbd.open_device("vibrotactile", cfg, registry=reg) as v:
+        v.play(feedback_patterns()["FB1"])
+        v.set_intensity(0.4)
+        with pytest.raises(ValueError):
+            v.set_intensity(float("nan"))      # the interface validates before the backend runs
+    lines = [ln.split(" ", 1)[1] for ln in log.read_text().splitlines()]
+    assert lines[0].startswith("play FB1 0:1:") and lines[1:] == ["intensity 0.4", "intensity 0"]
+    # and the CLI of that environment lists it
+    env = {**__import__("os").environ, "PYTHONPATH": str(site)}
+    out = subprocess.run([sys.executable, "-m", "semgpbd.cli", "devices", "--json"], capture_output=True,
+                         text=True, env=env, timeout=60)
+    rows = json.loads(out.stdout)["backends"]
+    assert any(r.get("kind") == "vibrotactile" and r.get("name", r.get("backend")) == "linevibro" for r in rows), rows
