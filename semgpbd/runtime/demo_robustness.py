@@ -463,18 +463,25 @@ def plot_robustness(doc: dict[str, Any], path: str | Path) -> Path:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     sevs = [s for s in SEVERITIES]
     x = np.arange(len(sevs))
-    for i, (name, per) in enumerate(doc["conditions"].items()):
-        col = f"C{i % 10}"
+    cmap = plt.get_cmap("tab20")
+    markers = "osD^v<>p*hX"
+    names = list(doc["conditions"])
+    for i, name in enumerate(names):
+        per = doc["conditions"][name]
+        col, mk = cmap(i % 20), markers[i % len(markers)]
+        dx = (i - (len(names) - 1) / 2) * 0.015  # keep coincident points apart
         ys = [per.get(s, {}).get("cc_mae") for s in sevs]
         fr = [per.get(s, {}).get("false_requests_per_min") for s in sevs]
-        axes[0].plot(x, [np.nan if y is None else y for y in ys], "-o", color=col, label=name)
-        axes[1].plot(x, [np.nan if y is None else y for y in fr], "-o", color=col, label=name)
+        axes[0].plot(x + dx, [np.nan if y is None else y for y in ys], "-", marker=mk, ms=5, color=col,
+                     label=name)
+        axes[1].plot(x + dx, [np.nan if y is None else y for y in fr], "-", marker=mk, ms=5, color=col,
+                     label=name)
         for j, s in enumerate(sevs):
             o = per.get(s, {}).get("outcome")
             if o == "refused":
-                axes[0].plot(x[j], 0.0, "x", color=col, ms=10, mew=2)
+                axes[0].plot(x[j] + dx, 0.0, "x", color=col, ms=9, mew=2)
             elif o == "degraded":
-                axes[0].plot(x[j], ys[j] if ys[j] is not None else 0.0, "s", mfc="none", color=col, ms=11)
+                axes[0].plot(x[j] + dx, ys[j] if ys[j] is not None else 0.0, "s", mfc="none", color=col, ms=12)
     axes[0].axhline(TARGETS["cc_mae"], ls="--", color="0.5", lw=1)
     axes[0].set_ylabel("CC error, median |CC − commanded|")
     axes[1].axhline(TARGETS["false_requests_per_min"], ls="--", color="0.5", lw=1)
