@@ -79,3 +79,20 @@ def test_cli_refuses_an_unknown_condition(capsys):
     rc = main(["demo", "robustness", "--conditions", "mains,lightning", "--out", "/tmp/unused-robustness"])
     assert rc != 0
     assert "lightning" in capsys.readouterr().err
+
+
+def test_a_severe_bump_is_reported_and_the_monitor_is_what_reports_it():
+    # end to end (calibration, then the session on the armband knocked 20 deg round; two runs,
+    # 5-10 s: the only way to see the monitor act on a real calibration and session):
+    # the monitor's recalibrate event makes the outcome "degraded"; without it nobody says so
+    from semgpbd.runtime.demo_robustness import run_condition
+
+    cfg = default_config()
+    on = run_condition(condition("bump"), "severe", cfg=cfg, seed=0, guiding_s=4.0)
+    assert on.calibration["status"] == "accepted"
+    assert on.recalibrate_events >= 1 and on.outcome == "degraded"
+    assert on.wrong_actions == 0
+    kinds = [e["kind"] for e in on.events]
+    assert "recalibrate" in kinds
+    typical = run_condition(condition("bump"), "typical", cfg=cfg, seed=0, guiding_s=4.0)
+    assert typical.outcome == "ok" and typical.recalibrate_events == 0
