@@ -511,6 +511,9 @@ def cmd_teach(args) -> int:
         grip = GripperSettings(grasp_width_m=rp["grasp_width_m"], open_width_m=rp["open_width_m"],
                                speed_m_s=rp["speed_m_s"], force_n=rp["force_n"])
         if "gripper" in devices:
+            from semgpbd.pbd.preflight import check_gripper
+
+            check_gripper(grip, getattr(devices["gripper"], "limits", None), what="teach")  # before it moves
             devices["gripper"].move(grip.open_width_m, grip.speed_m_s)
         journal_path = (_fresh_path(Path(args.journal)) if args.journal  # docs/journal.md: naming
                         else journal_path_for(args.out, "teach"))

@@ -265,17 +265,20 @@ def gripper_margins(gripper: GripperSettings, gripper_limits) -> list[Margin]:
         ("gripper force", gripper.force_n, gl.max_force, "N", "max"))]
 
 
-def check_gripper(gripper: GripperSettings, gripper_limits) -> None:
+def check_gripper(gripper: GripperSettings, gripper_limits, *, what: str = "replay") -> None:
     """Raise :class:`PreflightError` when the settings break the device's limits (nothing
-    to check when its limits are unknown). For the gripper moves a replay makes whether or
-    not the program has gripper actions (the opening at its start)."""
+    to check when its limits are unknown). For the gripper moves a replay (or a teach,
+    ``what``) makes whether or not the program has gripper actions (the opening at its start)."""
     if gripper_limits is None:
         return
     rep = PreflightReport(speed=1.0, offset=(0.0, 0.0, 0.0), duration_s=0.0, ticks=0,
                           margins=gripper_margins(gripper, gripper_limits))
-    exc = rep.error()
-    if exc is not None:
-        raise exc
+    bad = rep.violations
+    if bad:
+        m = bad[0]
+        more = f" (and {len(bad) - 1} more: {'; '.join(b.check for b in bad[1:])})" if len(bad) > 1 else ""
+        raise PreflightError(f"{what} refused before moving: {m.message()}{more} (the [replay] gripper settings)",
+                             check=m.check, value=m.value, limit=m.limit)
 
 
 def check_replay(program: Program, **kw) -> PreflightReport:

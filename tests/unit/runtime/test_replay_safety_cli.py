@@ -121,3 +121,23 @@ def test_gripper_settings_the_device_cannot_do_are_refused_before_anything_moves
     assert "refused before moving" in err and check in err
     assert not moved
     assert not list(slow_program.parent.glob("*.journal*"))
+
+
+def test_teach_refuses_gripper_settings_the_device_cannot_do_before_anything_moves(tmp_path, monkeypatch, capsys):
+    """teach opens the gripper with the [replay] settings at its start: a finger speed below
+    the sim WSG 50's 5 mm/s is exit 2 with one line, no program and no journal (was a
+    ValueError traceback from gripper.move). ~5 s: teach needs a calibration, made here with
+    the sim armband."""
+    from semgpbd.cli import main as cli_main
+
+    cal = tmp_path / "cal.json"
+    assert cli_main(["calibrate", "-q", "--out", str(cal)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "T.json"
+    code = cli_main(["teach", "-q", "--out", str(out), "--calibration", str(cal), "--max-seconds", "2",
+                     "--set", "replay.speed_m_s=0.002"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "teach refused before moving" in err and "gripper speed" in err
+    assert not out.exists() and not list(tmp_path.glob("*.journal*"))
