@@ -19,6 +19,7 @@ Derived streams are computed here, once, so every format carries the same values
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -80,7 +81,11 @@ class Timeline:
         return {"source_journal": str(self.source), "session_kind": self.kind,
                 "wall_clock_start_utc": self.wall_start or "unknown",
                 "time_origin": "session start = 0 s", "journal_end": self.end.get("text", ""),
-                "tau_cc": repr(self.tau_cc), "emg_unit": "V", "emg_rate_hz": repr(self.emg_rate_hz)}
+                "tau_cc": repr(self.tau_cc), "emg_unit": "V", "emg_rate_hz": repr(self.emg_rate_hz),
+                # task checkpoints where the sim provides them: the test-bed's gate and hole
+                # locations (m, arm base frame) and a replay's result (gates passed, inserted)
+                **{f"task_{k}": json.dumps(self.meta[k], sort_keys=True, default=str)
+                   for k in ("locations", "result") if k in self.meta}}
 
 
 def to_ns(t: np.ndarray | float) -> np.ndarray:

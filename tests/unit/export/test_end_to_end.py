@@ -67,6 +67,22 @@ def test_teach_mcap_counts_and_values_equal_the_journal(sessions):
     np.testing.assert_array_equal(np.array(raw, dtype=np.float32), j["emg"])
 
 
+def test_the_task_checkpoints_are_in_the_metadata(sessions):
+    """Where the sim provides them: the test-bed's locations (teach) and the replay's result."""
+    from mcap.reader import make_reader
+
+    with open(sessions["outs"][("teach", "mcap")], "rb") as fh:
+        meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}["semgpbd"]
+    assert set(json.loads(meta["task_locations"])) >= {"G1", "G2", "G3", "G4", "T4"}
+    with JournalReader(sessions["replay"]) as r:
+        result = r.meta["result"]
+    from ruamel.yaml import YAML
+
+    info = YAML(typ="safe").load((sessions["outs"][("replay", "rosbag2")] / "metadata.yaml").read_text())
+    got = json.loads(info["rosbag2_bagfile_information"]["custom_data"]["semgpbd.task_result"])
+    assert got["gates_passed"] == result["gates_passed"] and got["inserted"] == result["inserted"]
+
+
 def test_teach_rosbag2_and_replay_bag(sessions):
     from rosbags.highlevel import AnyReader
 
