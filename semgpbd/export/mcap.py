@@ -5,7 +5,8 @@ docs/export.md.
 Every message's log time (and the ``timestamp`` inside it) is the session time in ns: 0 is
 the session start, so Foxglove shows time from the start; the wall-clock start is in the
 MCAP metadata record ``semgpbd``. The writer uses its own SDK context, so nothing else
-logged in the process (a live server) mixes in.
+logged in the process (a live server) mixes in. :class:`FoxgloveChannels` is the one
+definition of the channels, shared with the live view (:mod:`semgpbd.export.live`).
 """
 
 from __future__ import annotations
@@ -18,12 +19,14 @@ import numpy as np
 from semgpbd.export.output import missing_extra
 from semgpbd.export.timeline import FB_OF_KIND, Timeline, event_text, to_ns
 
-__all__ = ["write_mcap", "MCAP_TOPICS", "BASE_FRAME", "TCP_FRAME"]
+__all__ = ["write_mcap", "FoxgloveChannels", "MCAP_TOPICS", "BASE_FRAME", "TCP_FRAME"]
 
 BASE_FRAME, TCP_FRAME = "base", "tcp"
 
 MCAP_TOPICS = ("/tf", "/tcp_pose", "/wrench", "/emg/raw", "/emg/rms", "/cc", "/hand_closure",
                "/robot/program_state", "/fsm/state", "/events", "/feedback")
+
+_WARN_KINDS = ("stream_fault", "samples_refused", "stamps_repaired")
 
 
 def _num(unit: str, desc: str) -> dict[str, Any]:
@@ -31,6 +34,8 @@ def _num(unit: str, desc: str) -> dict[str, Any]:
 
 
 _TS = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
+_VEC = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
+_ARR = {"type": "array", "items": {"type": "number"}}
 
 
 def _obj(props: dict[str, Any], title: str) -> dict[str, Any]:
@@ -44,99 +49,130 @@ def _ts(ns: int) -> dict[str, int]:
     return {"sec": int(ns // 1_000_000_000), "nsec": int(ns % 1_000_000_000)}
 
 
-def write_mcap(tl: Timeline, out: Path) -> dict[str, int]:
+def _import_foxglove():
     try:
         import foxglove
+        import foxglove.channels
+        import foxglove.messages
+    except ImportError as exc:
+        raise missing_extra("foxglove-sdk", exc) from None
+    return foxglove
+
+
+class FoxgloveChannels:
+    """The semgpbd channels in one Foxglove SDK context; each method logs one message at
+    ``ns`` (session time in ns) and counts it."""
+
+    def __init__(self, ctx, emg_channels: list[str]) -> None:
+        fg = _import_foxglove()
         from foxglove.channels import FrameTransformsChannel, LogChannel, PoseInFrameChannel
         from foxglove.messages import (FrameTransform, FrameTransforms, Log, LogLevel, Pose, PoseInFrame,
                                        Quaternion, Timestamp, Vector3)
-    except ImportError as exc:
-        raise missing_extra("foxglove-sdk", exc) from None
 
-    ctx = foxglove.Context()
-    counts = {t: 0 for t in MCAP_TOPICS}
-    ch_names = tl.emg_channels
-    vec = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
-    arr = {"type": "array", "items": {"type": "number"}}
-
-    def ts(ns: int) -> "Timestamp":
-        return Timestamp(sec=int(ns // 1_000_000_000), nsec=int(ns % 1_000_000_000))
-
-    writer = foxglove.open_mcap(str(out), allow_overwrite=True, context=ctx)
-    try:
-        tf = FrameTransformsChannel("/tf", context=ctx)
-        pose = PoseInFrameChannel("/tcp_pose", context=ctx)
-        log = LogChannel("/events", context=ctx)
-        json_ch = {
-            "/wrench": foxglove.Channel("/wrench", context=ctx, schema=_obj(
-                {"frame_id": {"type": "string"}, "force": vec, "unit": {"type": "string"}},
+        self._m = dict(FrameTransform=FrameTransform, FrameTransforms=FrameTransforms, Log=Log,
+                       LogLevel=LogLevel, Pose=Pose, PoseInFrame=PoseInFrame, Quaternion=Quaternion,
+                       Timestamp=Timestamp, Vector3=Vector3)
+        self.counts = {t: 0 for t in MCAP_TOPICS}
+        names = ",".join(emg_channels)
+        C = fg.Channel
+        self.tf = FrameTransformsChannel("/tf", context=ctx)
+        self.pose = PoseInFrameChannel("/tcp_pose", context=ctx)
+        self.log = LogChannel("/events", context=ctx)
+        self.json = {
+            "/wrench": C("/wrench", context=ctx, schema=_obj(
+                {"frame_id": {"type": "string"}, "force": _VEC, "unit": {"type": "string"}},
                 "semgpbd.Wrench (flange force, N; torque not journaled)")),
-            "/emg/raw": foxglove.Channel("/emg/raw", context=ctx, metadata={"unit": "V", "channels": ",".join(ch_names)},
-                                         schema=_obj({"channels": arr}, "semgpbd.EmgSample (raw, V, one sample of every channel)")),
-            "/emg/rms": foxglove.Channel("/emg/rms", context=ctx, metadata={"unit": "V", "channels": ",".join(ch_names)},
-                                         schema=_obj({"channels": arr}, "semgpbd.EmgSample (RMS envelope, V: notch, 20 Hz HP, 200 ms RMS)")),
-            "/cc": foxglove.Channel("/cc", context=ctx, schema=_obj(
+            "/emg/raw": C("/emg/raw", context=ctx, metadata={"unit": "V", "channels": names},
+                          schema=_obj({"channels": _ARR}, "semgpbd.EmgSample (raw, V, one sample of every channel)")),
+            "/emg/rms": C("/emg/rms", context=ctx, metadata={"unit": "V", "channels": names},
+                          schema=_obj({"channels": _ARR},
+                                      "semgpbd.EmgSample (RMS envelope, V: notch, 20 Hz HP, 200 ms RMS)")),
+            "/cc": C("/cc", context=ctx, schema=_obj(
                 {"cc": _num("", "co-contraction level CC"), "tau_cc": _num("", "CC threshold tau_CC"),
                  "above": {"type": "boolean"}}, "semgpbd.CoContraction")),
-            "/hand_closure": foxglove.Channel("/hand_closure", context=ctx, schema=_obj(
+            "/hand_closure": C("/hand_closure", context=ctx, schema=_obj(
                 {"closure": _num("", "hand closure estimate")}, "semgpbd.HandClosure")),
-            "/robot/program_state": foxglove.Channel("/robot/program_state", context=ctx, schema=_obj(
+            "/robot/program_state": C("/robot/program_state", context=ctx, schema=_obj(
                 {"mode": {"type": "string"}, "compliance": _num("", "programmed compliance, 0 stiff .. 1 compliant"),
                  "gripper_closed": {"type": "boolean"}, "cc": _num("", "CC-level recorded with the tick")},
                 "semgpbd.ProgramState")),
-            "/fsm/state": foxglove.Channel("/fsm/state", context=ctx, schema=_obj(
-                {"state": {"type": "string"}}, "semgpbd.FsmState")),
-            "/feedback": foxglove.Channel("/feedback", context=ctx, schema=_obj(
+            "/fsm/state": C("/fsm/state", context=ctx, schema=_obj({"state": {"type": "string"}}, "semgpbd.FsmState")),
+            "/feedback": C("/feedback", context=ctx, schema=_obj(
                 {"op": {"type": "string"}, "pattern": {"type": "string"}, "intensity": {"type": "number"}},
                 "semgpbd.Feedback (vibrotactile command)")),
         }
-        # robot: transforms, pose, wrench, program state
-        for i, ns in enumerate(to_ns(tl.robot_t).tolist()):
-            p, q, f = tl.position[i], tl.orientation[i], tl.force[i]
-            tr = Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2]))
-            rot = Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
-            tf.log(FrameTransforms(transforms=[FrameTransform(timestamp=ts(ns), parent_frame_id=BASE_FRAME,
-                                                              child_frame_id=TCP_FRAME, translation=tr,
-                                                              rotation=rot)]), log_time=ns)
-            pose.log(PoseInFrame(timestamp=ts(ns), frame_id=BASE_FRAME,
-                                 pose=Pose(position=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
-                                           orientation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]),
-                                                                  w=float(q[3])))),
+
+    def _stamp(self, ns: int):
+        return self._m["Timestamp"](sec=int(ns // 1_000_000_000), nsec=int(ns % 1_000_000_000))
+
+    def _json(self, topic: str, ns: int, doc: dict[str, Any]) -> None:
+        self.json[topic].log({"timestamp": _ts(ns), **doc}, log_time=ns)
+        self.counts[topic] += 1
+
+    def robot(self, ns: int, position, orientation, force, *, mode: str, compliance: float,
+              gripper_closed: bool, cc: float | None) -> None:
+        m = self._m
+        p, q, f = [float(v) for v in position], [float(v) for v in orientation], [float(v) for v in force]
+
+        def quat():
+            return m["Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3])
+
+        self.tf.log(m["FrameTransforms"](transforms=[m["FrameTransform"](
+            timestamp=self._stamp(ns), parent_frame_id=BASE_FRAME, child_frame_id=TCP_FRAME,
+            translation=m["Vector3"](x=p[0], y=p[1], z=p[2]), rotation=quat())]), log_time=ns)
+        self.pose.log(m["PoseInFrame"](timestamp=self._stamp(ns), frame_id=BASE_FRAME, pose=m["Pose"](
+            position=m["Vector3"](x=p[0], y=p[1], z=p[2]), orientation=quat())), log_time=ns)
+        self.counts["/tf"] += 1
+        self.counts["/tcp_pose"] += 1
+        self._json("/wrench", ns, {"frame_id": "flange", "unit": "N", "force": {"x": f[0], "y": f[1], "z": f[2]}})
+        self._json("/robot/program_state", ns, {
+            "mode": mode, "compliance": float(compliance), "gripper_closed": bool(gripper_closed),
+            "cc": float(cc) if cc is not None and np.isfinite(cc) else None})
+
+    def emg(self, ns: int, raw: list[float], rms: list[float] | None) -> None:
+        self._json("/emg/raw", ns, {"channels": raw})
+        if rms is not None:
+            self._json("/emg/rms", ns, {"channels": rms})
+
+    def estimate(self, ns: int, cc: float, closure: float, tau_cc: float) -> None:
+        self._json("/cc", ns, {"cc": cc, "tau_cc": tau_cc, "above": bool(cc > tau_cc)})
+        self._json("/hand_closure", ns, {"closure": closure})
+
+    def fsm_state(self, ns: int, state: str) -> None:
+        self._json("/fsm/state", ns, {"state": state})
+
+    def event(self, ns: int, e: dict[str, Any]) -> None:
+        m = self._m
+        level = m["LogLevel"].Warning if e.get("kind") in _WARN_KINDS else m["LogLevel"].Info
+        self.log.log(m["Log"](timestamp=self._stamp(ns), level=level, message=event_text(e),
+                              name="semgpbd.fsm" if e.get("kind") in FB_OF_KIND else "semgpbd.session"),
                      log_time=ns)
-            json_ch["/wrench"].log({"timestamp": _ts(ns), "frame_id": "flange", "unit": "N",
-                                    "force": {"x": float(f[0]), "y": float(f[1]), "z": float(f[2])}}, log_time=ns)
-            rc = float(tl.robot_cc[i])
-            json_ch["/robot/program_state"].log({"timestamp": _ts(ns), "mode": tl.mode[i],
-                                                 "compliance": float(tl.compliance[i]),
-                                                 "gripper_closed": bool(tl.gripper_closed[i]),
-                                                 "cc": rc if np.isfinite(rc) else None}, log_time=ns)
-        counts["/tf"] = counts["/tcp_pose"] = counts["/wrench"] = counts["/robot/program_state"] = len(tl.robot_t)
-        for topic, data in (("/emg/raw", tl.emg), ("/emg/rms", tl.emg_rms)):
-            c = json_ch[topic]
-            for ns, row in zip(to_ns(tl.emg_t).tolist(), data.tolist()):
-                c.log({"timestamp": _ts(ns), "channels": row}, log_time=ns)
-            counts[topic] = len(tl.emg_t)
+        self.counts["/events"] += 1
+
+    def feedback(self, ns: int, op: str, pattern: str | None, intensity: float | None) -> None:
+        self._json("/feedback", ns, {"op": op, "pattern": pattern or "", "intensity": float(intensity or 0.0)})
+
+
+def write_mcap(tl: Timeline, out: Path) -> dict[str, int]:
+    fg = _import_foxglove()
+    ctx = fg.Context()
+    writer = fg.open_mcap(str(out), allow_overwrite=True, context=ctx)
+    try:
+        ch = FoxgloveChannels(ctx, tl.emg_channels)
+        for i, ns in enumerate(to_ns(tl.robot_t).tolist()):
+            ch.robot(ns, tl.position[i], tl.orientation[i], tl.force[i], mode=tl.mode[i],
+                     compliance=tl.compliance[i], gripper_closed=tl.gripper_closed[i], cc=tl.robot_cc[i])
+        for ns, raw, rms in zip(to_ns(tl.emg_t).tolist(), tl.emg.tolist(), tl.emg_rms.tolist()):
+            ch.emg(ns, raw, rms)
         for ns, cc, cl in zip(to_ns(tl.est_t).tolist(), tl.cc.tolist(), tl.closure.tolist()):
-            json_ch["/cc"].log({"timestamp": _ts(ns), "cc": cc, "tau_cc": tl.tau_cc, "above": bool(cc > tl.tau_cc)},
-                               log_time=ns)
-            json_ch["/hand_closure"].log({"timestamp": _ts(ns), "closure": cl}, log_time=ns)
-        counts["/cc"] = counts["/hand_closure"] = len(tl.est_t)
+            ch.estimate(ns, cc, cl, tl.tau_cc)
         for ns, st in zip(to_ns(tl.fsm_t).tolist(), tl.fsm_state):
-            json_ch["/fsm/state"].log({"timestamp": _ts(ns), "state": st}, log_time=ns)
-        counts["/fsm/state"] = len(tl.fsm_t)
+            ch.fsm_state(ns, st)
         for e in tl.events:
-            ns = int(to_ns(max(0.0, e["t"])))
-            level = LogLevel.Warning if e["kind"] in ("stream_fault", "samples_refused", "stamps_repaired") \
-                else LogLevel.Info
-            log.log(Log(timestamp=ts(ns), level=level, message=event_text(e),
-                        name="semgpbd.fsm" if e["kind"] in FB_OF_KIND else "semgpbd.session"), log_time=ns)
-        counts["/events"] = len(tl.events)
+            ch.event(int(to_ns(max(0.0, e["t"]))), e)
         for fb in tl.feedback:
-            ns = int(to_ns(max(0.0, fb["t"])))
-            json_ch["/feedback"].log({"timestamp": _ts(ns), "op": fb["op"], "pattern": fb["pattern"] or "",
-                                      "intensity": float(fb["intensity"] or 0.0)}, log_time=ns)
-        counts["/feedback"] = len(tl.feedback)
+            ch.feedback(int(to_ns(max(0.0, fb["t"]))), fb["op"], fb["pattern"], fb["intensity"])
         writer.write_metadata("semgpbd", tl.metadata())
     finally:
         writer.close()
-    return counts
+    return ch.counts
