@@ -31,6 +31,7 @@ block and the ``sosfilt`` path prime alike, so chunked == batch still holds.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +47,8 @@ _BLOCK_MAX = 32
 #: to a few designs so a long-lived process that builds many specs does not grow
 _BLOCK_CACHE: dict[tuple[bytes, int], np.ndarray] = {}
 _BLOCK_CACHE_DESIGNS = 8
+#: the cache is shared by filters in every thread of the process: looked up and changed under it
+_BLOCK_CACHE_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -122,7 +125,8 @@ def _block_matrix(sos: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray, 
                   n: int) -> np.ndarray:
     """The exact block form G of ``n`` steps of (A, B, C, D): [y; s'] = G @ [s; x]."""
     key = (sos.tobytes(), n)
-    G = _BLOCK_CACHE.get(key)
+    with _BLOCK_CACHE_LOCK:
+        G = _BLOCK_CACHE.get(key)
     if G is not None:
         return G
     k = A.shape[0]
@@ -137,10 +141,11 @@ def _block_matrix(sos: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray, 
     ctrl = np.stack([powers[n - 1 - j] @ B for j in range(n)], axis=1)  # k × n
     G = np.block([[obs, toe], [powers[n], ctrl]])
     G.setflags(write=False)
-    designs = {d for d, _ in _BLOCK_CACHE}
-    if key[0] not in designs and len(designs) >= _BLOCK_CACHE_DESIGNS:
-        _BLOCK_CACHE.clear()  # rare: many designs in one process; rebuild on demand
-    _BLOCK_CACHE[key] = G
+    with _BLOCK_CACHE_LOCK:
+        designs = {d for d, _ in _BLOCK_CACHE}
+        if key[0] not in designs and len(designs) >= _BLOCK_CACHE_DESIGNS:
+            _BLOCK_CACHE.clear()  # rare: many designs in one process; rebuild on demand
+        _BLOCK_CACHE[key] = G
     return G
 
 
