@@ -54,7 +54,8 @@ def _session(cfg: Config):
 
     parts = session_parts_from_config(cfg)
     return {"mode": parts["mode"], "fsm": parts["fsm"], "rho": (parts["rho_min"], parts["rho_max"]),
-            "patterns": {k: repr(v) for k, v in parts["patterns"].items()}}
+            "patterns": {k: repr(v) for k, v in parts["patterns"].items()},
+            "quality": repr(parts.get("quality"))}
 
 
 def _gains(cfg: Config):
@@ -124,6 +125,7 @@ def _both(*fns: Callable[[Config], Any]) -> Callable[[Config], Any]:
 SECTION_READERS: dict[str, Callable[[Config], Any]] = {
     "emg": _filter, "calibration": _both(_protocol, _cal_settings), "estimator": _cal_settings,
     "programming": _session, "feedback": _session, "control": _gains, "replay": _both(_limits, _gripper),
+    "quality": _session,
 }
 # keys outside those sections: key -> (a different valid value, what its reader builds)
 READERS: dict[str, tuple[Any, Callable[[Config], Any]]] = {
