@@ -107,7 +107,7 @@ class FoxgloveLive:
         env = np.asarray(res.envelope, dtype=np.float32).tolist()
         for k, n in enumerate(ns):
             ch.estimate(n, cc[k], cl[k], self.tau_cc)
-            ch._json("/emg/rms", n, {"channels": env[k]})
+            ch.emg(n, None, env[k])
         for e in getattr(res, "events", []) or []:
             d = dict(e.to_dict(), t=float(e.t) - t0)
             n = int(to_ns(max(0.0, d["t"])))
@@ -127,7 +127,7 @@ class FoxgloveLive:
         """The raw chunk (V), one message per sample."""
         for n, row in zip(to_ns(np.asarray(t, dtype=float) - t0).tolist(),
                           np.asarray(data, dtype=np.float32).tolist()):
-            self.channels._json("/emg/raw", n, {"channels": row})
+            self.channels.emg(n, row, None)
 
     def on_robot(self, t: float, position, orientation, force, *, mode: str = "", compliance: float = 0.0,
                  gripper_closed: bool = False, cc: float | None = None) -> None:

@@ -11,6 +11,7 @@ definition of the channels, shared with the live view (:mod:`semgpbd.export.live
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -109,6 +110,13 @@ class FoxgloveChannels:
         self.json[topic].log({"timestamp": _ts(ns), **doc}, log_time=ns)
         self.counts[topic] += 1
 
+    def _fast(self, topic: str, ns: int, body: str) -> None:
+        """The hot streams (EMG, CC at the sample rate) as preformatted JSON text: the same
+        document ``_json`` writes, at a fraction of json.dumps' cost per message."""
+        self.json[topic].log('{"timestamp": {"sec": %d, "nsec": %d}, %s}'
+                             % (ns // 1_000_000_000, ns % 1_000_000_000, body), log_time=ns)
+        self.counts[topic] += 1
+
     def robot(self, ns: int, position, orientation, force, *, mode: str, compliance: float,
               gripper_closed: bool, cc: float | None) -> None:
         m = self._m
@@ -130,11 +138,20 @@ class FoxgloveChannels:
             "cc": float(cc) if cc is not None and np.isfinite(cc) else None})
 
     def emg(self, ns: int, raw: list[float], rms: list[float] | None) -> None:
-        self._json("/emg/raw", ns, {"channels": raw})
-        if rms is not None:
-            self._json("/emg/rms", ns, {"channels": rms})
+        for topic, row in (("/emg/raw", raw), ("/emg/rms", rms)):
+            if row is None:
+                continue
+            if all(map(math.isfinite, row)):
+                self._fast(topic, ns, '"channels": [%s]' % ", ".join(map(repr, row)))
+            else:   # JSON has no NaN: json.dumps' NaN token, as the slow path always wrote
+                self._json(topic, ns, {"channels": row})
 
     def estimate(self, ns: int, cc: float, closure: float, tau_cc: float) -> None:
+        if math.isfinite(cc) and math.isfinite(closure):
+            self._fast("/cc", ns, '"cc": %r, "tau_cc": %r, "above": %s'
+                       % (float(cc), float(tau_cc), "true" if cc > tau_cc else "false"))
+            self._fast("/hand_closure", ns, '"closure": %r' % float(closure))
+            return
         self._json("/cc", ns, {"cc": cc, "tau_cc": tau_cc, "above": bool(cc > tau_cc)})
         self._json("/hand_closure", ns, {"closure": closure})
 
