@@ -68,6 +68,8 @@ class FoxgloveLive:
         self._server = None
         self.channels: FoxgloveChannels | None = None
         self._state: str | None = None
+        #: messages per topic of the last served session (kept after close)
+        self.last_counts: dict[str, int] = {}
 
     @property
     def port(self) -> int:
@@ -89,6 +91,8 @@ class FoxgloveLive:
         if self._server is not None:
             self._server.stop()
             self._server = None
+        if self.channels is not None:
+            self.last_counts = dict(self.channels.counts)
         self.channels = None
         self._ctx = None
 

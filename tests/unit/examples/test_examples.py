@@ -130,3 +130,15 @@ def test_a_third_party_backend_registered_by_an_entry_point(tmp_path, monkeypatc
                          text=True, env=env, timeout=60)
     rows = json.loads(out.stdout)["backends"]
     assert any(r.get("kind") == "vibrotactile" and r.get("name", r.get("backend")) == "linevibro" for r in rows), rows
+
+
+def test_live_foxglove_example_serves_on_loopback(calibration, capsys):
+    if not calibration.exists():
+        load("calibrate_and_watch_cc").main(["--out", str(calibration), "--seconds", "0.2"])
+    assert load("live_foxglove").main(["--calibration", str(calibration), "--seconds", "1.5",
+                                       "--foxglove", "0"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("serving on ws://127.0.0.1:")
+    served = out.strip().splitlines()[-1]
+    cc = int(served.split("(")[1].split()[0])
+    assert 1400 <= cc <= 1700      # one CC message per sample of 1.5 s at 1 kHz (a chunk over)
