@@ -253,3 +253,31 @@ def test_streams_are_aligned_within_one_sample(out):
     assert max(firsts.values()) - min(firsts.values()) <= one
     assert max(lasts.values()) - min(lasts.values()) <= one
     assert CHUNK  # chunk layout used by the fixture
+
+
+def test_mcap_foxglove_schemas_decode_with_the_protobuf_decoder(out, journals):
+    """The well-known Foxglove messages decode from the descriptors stored in the file
+    (mcap-protobuf-support): TCP transforms and poses equal the journal's, Logs carry FB#."""
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    from semgpbd.storage.journal import JournalReader
+
+    with JournalReader(journals["teach"]) as r:
+        rob = r.robot()
+    tf, pose, logs = [], [], []
+    with open(out["mcap"]["path"], "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for _, ch, msg, dec in reader.iter_decoded_messages(topics=["/tf", "/tcp_pose", "/events"]):
+            {"/tf": tf, "/tcp_pose": pose, "/events": logs}[ch.topic].append((msg.log_time, dec))
+    assert len(tf) == len(pose) == len(rob["t"])
+    for k in (0, len(tf) // 2, len(tf) - 1):
+        t_ns, m = tf[k]
+        x = m.transforms[0]
+        assert (x.parent_frame_id, x.child_frame_id) == ("base", "tcp")
+        assert [x.translation.x, x.translation.y, x.translation.z] == rob["position"][k].tolist()
+        assert [x.rotation.x, x.rotation.y, x.rotation.z, x.rotation.w] == rob["orientation"][k].tolist()
+        assert x.timestamp.seconds * 1_000_000_000 + x.timestamp.nanos == t_ns == to_ns(rob["t"][k])
+        assert pose[k][1].frame_id == "base" and pose[k][1].pose.position.x == rob["position"][k][0]
+    msgs = [m.message for _, m in logs]
+    assert [s.split(":")[0] for s in msgs if s.startswith("FB#")] == ["FB#1 request", "FB#2 mode", "FB#3 gripper"]
