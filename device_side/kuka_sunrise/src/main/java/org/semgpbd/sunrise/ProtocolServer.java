@@ -70,6 +70,9 @@ public final class ProtocolServer {
     public static final double DAMPING_RATIO_MAX = 1.0;
     public static final double NULL_STIFFNESS_MAX = 100.0;
     public static final double TCP_MAX_MM = 1000.0;
+    /** Farthest {@code sgCi} target from the measured tool pose (mm), as the Python emulator: a
+     *  farther one is {@code nak} (at 5000 N/m a 200 mm jump already commands 1000 N). */
+    public static final double MAX_TARGET_MM = 200.0;
 
     private static final String DONE = "done\n";
     private static final String NAK = "nak\n";
@@ -483,6 +486,12 @@ public final class ProtocolServer {
             double[] k = slice(v, 6, 12);
             double[] z = slice(v, 12, 18);
             checkGains(k, z);
+            double[] now = robot.toolPose();
+            double dx = v[0] - now[0], dy = v[1] - now[1], dz = v[2] - now[2];
+            if (!(Math.sqrt(dx * dx + dy * dy + dz * dz) <= MAX_TARGET_MM)) {
+                reply(n, v, NAK);                   // too far from the tool: the target is kept
+                return;
+            }
             robot.setImpedanceTarget(slice(v, 0, 6), k, z);
             reply(n, v, stateLine());
         } else if (n.equals("sgTcp")) {

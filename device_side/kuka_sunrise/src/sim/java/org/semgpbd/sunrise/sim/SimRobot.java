@@ -15,9 +15,6 @@ public final class SimRobot implements Robot {
     static final double[] LIMITS = rad(170, 120, 170, 120, 170, 120, 175);
     /** iiwa 7 R800 joint speed limits (rad/s): 98, 98, 100, 130, 140, 180, 180°/s. */
     static final double[] VMAX = rad(98, 98, 100, 130, 140, 180, 180);
-    /** Farthest impedance target from the current tool pose (mm), as the Python emulator. */
-    static final double MAX_TARGET_MM = 200.0;
-
     private double[] q = rad(0, 20, 0, -70, 0, 90, 0);   // KST's start position
     private double[] flange = {500.0, 0.0, 450.0, 0.0, 0.0, Math.PI};   // tool axis down
     private double[] tool = {0, 0, 0, 0, 0, 0};
@@ -126,13 +123,8 @@ public final class SimRobot implements Robot {
         flange = Frames.compose(frame, Frames.inverse(tool));
     }
 
-    public synchronized void setImpedanceTarget(double[] frame, double[] k, double[] zeta) throws RobotException {
-        double[] now = toolPose();
-        double dx = frame[0] - now[0], dy = frame[1] - now[1], dz = frame[2] - now[2];
-        if (!(Math.sqrt(dx * dx + dy * dy + dz * dz) <= MAX_TARGET_MM)) {
-            throw new RobotException("target more than 200 mm from the tool frame");
-        }
-        setCartesianTarget(frame);
+    public synchronized void setImpedanceTarget(double[] frame, double[] k, double[] zeta) {
+        setCartesianTarget(frame);   // the distance to the tool is the protocol layer's check (both robots)
     }
 
     public void servoCycle() {
