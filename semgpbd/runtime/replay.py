@@ -124,8 +124,10 @@ class _Watch:
             raise self.stop(f"the arm reports a non-finite TCP position {pos.tolist()} {at}")
         self.recent.append((now, pos))
         if len(self.recent) > 1:
-            (t_a, p_a), n = self.recent[0], len(self.recent) - 1
-            v = float(np.linalg.norm(pos - p_a)) / max(now - t_a, n * self.dt)
+            # over SPEED_WINDOW ticks from the first tick on, as the pre-flight: before the
+            # first reading the arm rested where it was (the approach settled it there)
+            t_a, p_a = self.recent[0]
+            v = float(np.linalg.norm(pos - p_a)) / max(now - t_a, SPEED_WINDOW * self.dt)
             if not np.isfinite(v):
                 raise self.stop(f"the TCP speed is not finite ({v}) {at}")
             self.res.max_speed_m_s = max(self.res.max_speed_m_s, v)
