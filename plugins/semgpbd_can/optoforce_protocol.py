@@ -198,8 +198,8 @@ class PacketAssembler:
     once per bad packet: a frame that is not 8 bytes, a frame 2 with no frame 1 before it,
     a checksum mismatch, a lost frame 2 (a frame 1 header where frame 2 was due: kept as the
     start of the next packet). A frame 1 whose header is corrupted looks like a stray frame
-    2: it raises, and the headerless frame right after it (its own frame 2) is dropped
-    without a second error. As in the public driver, the frame after a frame 1 is taken as
+    2, and one of the wrong length is refused: either raises, and the headerless frame right
+    after it (its own frame 2) is dropped without a second error. As in the public driver, the frame after a frame 1 is taken as
     frame 2 whatever it holds, unless the pair fails the checksum and it looks like a header.
     Counters: ``packets``, ``errors``.
     """
@@ -228,6 +228,9 @@ class PacketAssembler:
             return None
         data = frame.data
         if len(data) != 8:
+            # with no frame 1 pending this was a frame 1 (or a stray): its own frame 2 may
+            # follow headerless and is the same bad packet (dropped without a second error)
+            self._orphan = self._first is None
             self._first = None
             raise self._fail(f"OptoForce data frames carry 8 bytes, got {len(data)} ({frame}); dropped")
         first = self._first

@@ -208,3 +208,21 @@ def test_after_a_bad_header_a_new_header_still_starts_a_packet():
     with pytest.raises(ProtocolError, match="without a frame 1"):
         asm.feed(a2)
     assert asm.feed(b1) is None and asm.feed(b2).counter == 2
+
+
+def test_a_packet_whose_frame_1_has_the_wrong_length_raises_once():
+    """A frame 1 cut short (wrong DLC) is one bad packet, like a corrupted header: its own
+    frame 2, headerless, follows and is dropped without a second error; the next packet
+    decodes."""
+    asm = op.PacketAssembler()
+    a1, a2 = frames(1)
+    raised = 0
+    for f in (CanFrame(0x100, a1.data[:6]), a2):
+        try:
+            asm.feed(f)
+        except ProtocolError:
+            raised += 1
+    assert raised == 1 and asm.errors == 1
+    b1, b2 = frames(2)
+    assert asm.feed(b1) is None and asm.feed(b2).counter == 2
+    assert (asm.errors, asm.packets) == (1, 1)
