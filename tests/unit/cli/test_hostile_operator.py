@@ -66,6 +66,7 @@ COMMANDS = {
     "report": ("report", "{tmp}", "--out", "{tmp}/rep"), "bench": ("bench", "--quick"),
     "program": ("program", "--from-journal", "{tmp}/x.teach.journal", "--out", "{tmp}/p2.json"),
     "config": ("config",),
+    "export": ("export", "{tmp}/x.teach.journal", "--to", "csv"),
 }
 
 # bad configuration, the same for every command (issue 12 items 1, 2, 3, 7 and more)
