@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
-from semgpbd.errors import ConfigError
+from semgpbd.errors import ConfigError, ProgramFormatError
 from semgpbd.export import FORMATS, ROSBAG_STORAGES, export_timeline, load_timeline, require_packages
 from semgpbd.export.output import check_target, default_output
 from semgpbd.runtime.input_files import check_input_file
@@ -34,6 +34,8 @@ def run_export(journals: list[str], fmt: str, out: str | None, *, force: bool, s
     targets = []
     for j in journals:
         check_input_file(j, "journal")
+        if not Path(j).is_file():   # all of them before the first is exported
+            raise ProgramFormatError(f"journal {j} does not exist", path=str(j))
         t = Path(out) if out is not None else default_output(j, fmt)
         check_target(t, force=force, option="--out" if out is not None else f"the {fmt} output")
         targets.append(t)

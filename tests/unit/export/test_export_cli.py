@@ -88,3 +88,10 @@ def test_a_writer_that_fails_midway_leaves_nothing(jdir, monkeypatch):
     monkeypatch.setattr(csvmod, "write_csv", boom)
     assert main(["export", str(jdir / "p.teach.journal"), "--to", "csv", "-q"]) == 1
     assert sorted(p.name for p in jdir.iterdir()) == ["p.replay.journal", "p.teach.journal"]
+
+
+def test_a_missing_second_journal_is_refused_before_the_first_is_exported(jdir, capsys):
+    assert main(["export", str(jdir / "p.teach.journal"), str(jdir / "gone.journal"), "--to", "csv"]) == 2
+    err = capsys.readouterr().err
+    assert "gone.journal does not exist" in err and err.count("\n") == 1
+    assert sorted(p.name for p in jdir.iterdir()) == ["p.replay.journal", "p.teach.journal"]
