@@ -15,6 +15,7 @@ from semgpbd.errors import ConfigError, ProgramFormatError
 from semgpbd.export import FORMATS, ROSBAG_STORAGES, export_timeline, load_timeline, require_packages
 from semgpbd.export.output import check_target, default_output
 from semgpbd.runtime.input_files import check_input_file
+from semgpbd.storage.journal import JournalReader
 
 __all__ = ["run_export"]
 
@@ -36,6 +37,8 @@ def run_export(journals: list[str], fmt: str, out: str | None, *, force: bool, s
         check_input_file(j, "journal")
         if not Path(j).is_file():   # all of them before the first is exported
             raise ProgramFormatError(f"journal {j} does not exist", path=str(j))
+        with JournalReader(j):      # a semgpbd journal of a version this reads (meta only)
+            pass
         t = Path(out) if out is not None else default_output(j, fmt)
         check_target(t, force=force, option="--out" if out is not None else f"the {fmt} output")
         targets.append(t)

@@ -95,3 +95,12 @@ def test_a_missing_second_journal_is_refused_before_the_first_is_exported(jdir, 
     err = capsys.readouterr().err
     assert "gone.journal does not exist" in err and err.count("\n") == 1
     assert sorted(p.name for p in jdir.iterdir()) == ["p.replay.journal", "p.teach.journal"]
+
+
+def test_a_second_file_that_is_no_journal_is_refused_before_the_first_is_exported(jdir, capsys):
+    bad = jdir / "bad.journal"
+    bad.write_bytes(b"\0" * 300)
+    assert main(["export", str(jdir / "p.teach.journal"), str(bad), "--to", "csv"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.journal" in err and err.count("\n") == 1
+    assert sorted(p.name for p in jdir.iterdir()) == ["bad.journal", "p.replay.journal", "p.teach.journal"]
