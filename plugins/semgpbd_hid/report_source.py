@@ -90,6 +90,15 @@ class HidReportSource(ReportSource):
                                         "lets your user open /dev/hidraw*")
             path = found[0]["path"]
             vid, pid = found[0]["vendor_id"], found[0]["product_id"]
+        elif path is not None and vid is None:
+            # opened by path: its IDs from the enumeration, so the model (and with it the
+            # report layout, spacemouse_protocol.layout_of) is known
+            try:
+                listed = [d for d in hid.enumerate() if d.get("path") == path]
+            except Exception:  # noqa: BLE001 - an enumeration failure leaves the IDs unknown
+                listed = []
+            if listed:
+                vid, pid = listed[0].get("vendor_id"), listed[0].get("product_id")
         dev = hid.device()
         try:
             if path is not None:

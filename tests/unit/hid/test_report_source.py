@@ -131,3 +131,20 @@ def test_feedable_source_queue_semantics():
     src.plug()
     src.open()
     assert src.read(0.01) is None
+
+
+def test_opened_by_path_the_source_still_knows_the_model_so_the_layout_is_learnt(fake_hid):
+    """A SpaceMouse Wireless opened by its hidraw path (the `path` option) reports its vendor
+    and product ID from hid.enumerate(), so the backend learns the six-axis layout and ignores
+    a stray report 2 (a776a53); by path it was None/None and report 2 was read as rotation."""
+    src = HidReportSource(path="/dev/hidraw3")
+    src.open()
+    d = src.describe()
+    assert (d["vendor_id"], d["product_id"]) == (0x256F, 0xC62E)
+    assert sp.layout_of(d["vendor_id"], d["product_id"]) == sp.LAYOUT_SIX_AXIS
+    src.close()
+    # a path hid.enumerate() does not list: opened, the IDs stay unknown
+    src = HidReportSource(path="/dev/hidraw7")
+    src.open()
+    assert (src.describe()["vendor_id"], src.describe()["product_id"]) == (None, None)
+    src.close()
