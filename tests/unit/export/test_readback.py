@@ -281,3 +281,31 @@ def test_mcap_foxglove_schemas_decode_with_the_protobuf_decoder(out, journals):
         assert pose[k][1].frame_id == "base" and pose[k][1].pose.position.x == rob["position"][k][0]
     msgs = [m.message for _, m in logs]
     assert [s.split(":")[0] for s in msgs if s.startswith("FB#")] == ["FB#1 request", "FB#2 mode", "FB#3 gripper"]
+
+
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
+def test_rosbag2_carries_its_message_definitions(out, storage):
+    """`ros2 bag info`/play and Foxglove decode a bag from the definitions inside it."""
+    bag = Path(out[f"rosbag2-{storage}"]["path"])
+    if storage == "mcap":
+        from mcap.reader import make_reader
+
+        (f,) = bag.glob("*.mcap")
+        with open(f, "rb") as fh:
+            s = make_reader(fh).get_summary()
+        defs = {sc.name: (sc.encoding, sc.data.decode()) for sc in s.schemas.values()}
+    else:
+        import sqlite3
+
+        (f,) = bag.glob("*.db3")
+        db = sqlite3.connect(f)
+        try:
+            defs = {t: (enc, text) for t, enc, text in
+                    db.execute("SELECT topic_type, encoding, encoded_message_definition FROM message_definitions")}
+        finally:
+            db.close()
+    assert set(defs) >= {"tf2_msgs/msg/TFMessage", "geometry_msgs/msg/WrenchStamped",
+                         "std_msgs/msg/Float32MultiArray", "std_msgs/msg/Float64"}
+    assert all(enc == "ros2msg" for enc, _ in defs.values())
+    assert "MultiArrayLayout layout" in defs["std_msgs/msg/Float32MultiArray"][1]
+    assert "float64 x" in defs["tf2_msgs/msg/TFMessage"][1]
