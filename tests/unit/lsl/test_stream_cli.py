@@ -23,6 +23,6 @@ def test_stream_sends_the_seconds_asked_and_reports_them(lsl_loopback, capsys):
 
 def test_stream_refuses_bad_seconds_and_a_mismatched_calibration(lsl_loopback, capsys, tmp_path):
     assert main(["stream", "--seconds", "-1"]) == 2
-    assert "--seconds must be > 0" in capsys.readouterr().err
+    assert "argument --seconds: must be in [0.001, 86400], got -1" in capsys.readouterr().err
     assert main(["stream", "--seconds", "0.1", "--calibration", str(tmp_path / "missing.json")]) == 2
     assert "missing.json" in capsys.readouterr().err
