@@ -137,7 +137,8 @@ def write_edf(tl: Timeline, out: Path) -> dict[str, object]:
         r = int(round(ratio))
     else:
         r = 1
-    n_rec = max(math.ceil(n_emg / r), tl.est_t.size)
+    has_cc = tl.est_t.size >= 2       # one estimate has no rate: EMG only
+    n_rec = max(math.ceil(n_emg / r), tl.est_t.size if has_cc else 0)
     pad_emg = n_rec * r - n_emg
 
     def padded(a: np.ndarray, n: int) -> np.ndarray:
@@ -157,16 +158,16 @@ def write_edf(tl: Timeline, out: Path) -> dict[str, object]:
         x = tl.emg_rms[:, i].astype(np.float64) * 1e6
         signals.append(edfio.EdfSignal(padded(x, n_rec * r), fs, label=f"RMS {name}", physical_dimension="uV",
                                        prefiltering="N:mains HP:20Hz RMS:200ms"))
-    if tl.est_t.size:
+    if has_cc:
         fs_cc = fs / r
         signals.append(edfio.EdfSignal(padded(tl.cc, n_rec), fs_cc, label="CC", physical_dimension=""))
         signals.append(edfio.EdfSignal(padded(tl.closure, n_rec), fs_cc, label="Hand closure",
                                        physical_dimension=""))
     ann = [edfio.EdfAnnotation(0.0, None, f"semgpbd {tl.kind} session start; tau_CC={tl.tau_cc:g}")]
     ann += [edfio.EdfAnnotation(max(0.0, float(e["t"])), None, event_text(e)) for e in tl.events]
-    if pad_emg or n_rec > tl.est_t.size:
+    if pad_emg or (has_cc and n_rec > tl.est_t.size):
         ann.append(edfio.EdfAnnotation(n_emg / fs, None, f"semgpbd: data end (padding of {pad_emg} EMG "
-                                       f"/ {n_rec - tl.est_t.size} CC samples follows)"))
+                                       f"/ {n_rec - tl.est_t.size if has_cc else 0} CC samples follows)"))
     start = None
     if tl.wall_start:
         start = _dt.datetime.fromisoformat(tl.wall_start).astimezone(_dt.timezone.utc)
@@ -175,7 +176,7 @@ def write_edf(tl: Timeline, out: Path) -> dict[str, object]:
                                               equipment_code="semgpbd"),
                     starttime=start.time().replace(tzinfo=None, microsecond=0) if start else None)
     edf.write(out)
-    summary.update({"emg_samples": n_emg, "cc_samples": int(tl.est_t.size), "annotations": len(ann),
+    summary.update({"emg_samples": n_emg, "cc_samples": int(tl.est_t.size) if has_cc else 0, "annotations": len(ann),
                     "emg_rate_hz": fs, "record_s": r / fs, "emg_max_error_uV": worst, "emg_lossless": lossless,
                     "padding_samples": pad_emg})
     return summary

@@ -62,3 +62,20 @@ def test_edf_refuses_a_gap_in_the_emg(tmp_path):
     with pytest.raises(ExportError, match="not evenly spaced"):
         export_journal(p, "edf", tmp_path / "d.edf")
     assert sorted(x.name for x in tmp_path.iterdir()) == ["d.journal"]
+
+
+def test_edf_of_emg_with_a_single_estimate_has_the_emg_only(tmp_path):
+    import pyedflib
+
+    p = tmp_path / "e.journal"
+    with SessionJournal(p, meta={"kind": "teach"}) as j:
+        j.append_emg(np.arange(10) / 1000.0, 0, (np.arange(20).reshape(10, 2) * 1e-6).astype(np.float32))
+        j.append_estimates(np.array([0.0]), np.array([0.2]), np.array([0.0]))
+    doc = export_journal(p, "edf", tmp_path / "e.edf")
+    assert doc["streams"]["cc_samples"] == 0
+    f = pyedflib.EdfReader(str(tmp_path / "e.edf"))
+    try:
+        assert f.getSignalLabels() == ["EMG emg0", "EMG emg1", "RMS emg0", "RMS emg1"]
+        assert list(f.getNSamples()) == [10] * 4 and f.getSampleFrequency(0) == 1000.0
+    finally:
+        f.close()
