@@ -157,6 +157,8 @@ KEYS: tuple[Key, ...] = (
         "must last"),
     Key("quality.rescale_max", "float", "", 1, 100, "the drive scalings grow at most this many times "
         "the calibrated ones", safety=True),
+    Key("quality.rescale_advise", "float", "", 1, 100, "a drive scaling grown this many times the "
+        "calibrated one raises a recalibrate event"),
     # [control] Cartesian impedance (seed 000 eqs 2 and 4): x, y, z, rx, ry, rz
     Key("control.stiff", "float[6]", "N/m x3, N·m/rad x3", 0, 20000, "stiffness for teleoperation "
         "and low-compliance replay", lo_open=True, safety=True),

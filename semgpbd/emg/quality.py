@@ -26,8 +26,9 @@ the samples alone (pure, clock-free: times are sample times):
   guiding reaches τ (false programming requests). The drive scalings are raised so that
   this contraction reads 1 (:attr:`QualityStatus.rescale`; the session rebuilds its
   estimator): only ever upward — a lower CC can miss a programming action, never make
-  one — and at most ``rescale_max`` times the calibrated ones; reaching that bound raises a
-  ``recalibrate`` event.
+  one — and at most ``rescale_max`` times the calibrated ones. Once either scaling has
+  grown ``rescale_advise`` times (1.25) the calibration no longer describes this arm: a
+  ``recalibrate`` event (once).
 
 Weak contractions are not judged: there the envelope is the noise floor plus the few
 superficial motor units right under each electrode, which no two-synergy model explains
@@ -94,6 +95,8 @@ class QualitySettings:
     rescale_window_s: float = 0.5
     #: the drive scalings never grow beyond this many times the calibrated ones
     rescale_max: float = 2.0
+    #: a recalibrate event once a drive scaling has grown this many times the calibrated one
+    rescale_advise: float = 1.25
 
     def __post_init__(self) -> None:
         if not isinstance(self.hold_fsm, bool):
@@ -109,6 +112,7 @@ class QualitySettings:
             raise ValueError(f"quality.rescale_over must be 0 (off) or >= 1, got {self.rescale_over!r}")
         _finite("rescale_window_s", self.rescale_window_s, 0.05, 60.0)
         _finite("rescale_max", self.rescale_max, 1.0, 100.0)
+        _finite("rescale_advise", self.rescale_advise, 1.0, 100.0)
 
     @classmethod
     def from_config(cls, section: dict | None) -> "QualitySettings":
@@ -212,12 +216,13 @@ class QualityMonitor:
                        "reason": f"co-contraction {mean.min():.2f}x the calibrated maximum: drive scalings "
                                  f"x{self.k[0] / self.k0[0]:.2f} / x{self.k[1] / self.k0[1]:.2f} of the "
                                  "calibration"})
-        if capped and not self._rs_capped:
+        grown = max(self.k[0] / self.k0[0], self.k[1] / self.k0[1])
+        if (capped or not grown < s.rescale_advise) and not self._rs_capped:
             self._rs_capped = True
             self.recalibrate_count += 1
             events.append({"t": t_end, "kind": "recalibrate",
-                           "reason": f"the EMG amplitude has grown beyond {s.rescale_max:g}x the calibrated "
-                                     "maximal stiffening (sweat, fatigue, gain): recalibrate"})
+                           "reason": f"the EMG amplitude has grown to {grown:.2f}x the calibrated maximal "
+                                     "stiffening (sweat, fatigue, gain): the CC scale is off; recalibrate"})
         return self.k
 
     def update(self, t: np.ndarray, raw: np.ndarray, envelope: np.ndarray,

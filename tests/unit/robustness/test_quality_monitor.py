@@ -220,7 +220,8 @@ def test_co_contraction_beyond_the_calibrated_maximum_raises_the_scalings():
     new = [s.rescale for s in st if s.rescale is not None]
     assert len(new) == 1
     assert new[0] == pytest.approx((1.3e-4, 1.25e-4))
-    assert [e["kind"] for e in mon.events] == ["rescaled"]
+    # grown 1.3x: past rescale_advise (1.25), so the person is also told to recalibrate
+    assert [e["kind"] for e in mon.events] == ["rescaled", "recalibrate"]
     # within the calibrated range, or only one drive high (a hard grasp, not co-contraction)
     mon2 = QualityMonitor(_calibration())
     _feed_est(mon2, 1.05, 1.05, 2.0)
@@ -263,3 +264,14 @@ def test_quality_enabled_in_the_config_puts_a_monitor_in_the_session(sim_calibra
     assert ProgrammingSession(sim_calibration, **session_parts_from_config(off)).quality is None
     with pytest.raises(ConfigError, match="shift_after_s"):
         default_config().with_overrides({"quality": {"shift_after_s": 60.0, "shift_window_s": 30.0}})
+
+
+def test_a_grown_scaling_asks_for_recalibration_once():
+    mon = QualityMonitor(_calibration(), QualitySettings(rescale_advise=1.25))
+    _feed_est(mon, 1.15, 1.15, 0.5)          # x1.15: rescaled, no advice yet
+    assert [e["kind"] for e in mon.events] == ["rescaled"]
+    st = _feed_est(mon, 1.15, 1.15, 0.5, t0=1.0)  # now x1.32 in all
+    assert [e["kind"] for e in mon.events] == ["rescaled", "rescaled", "recalibrate"]
+    assert any(s.recalibrate for s in st) and mon.recalibrate_count == 1
+    _feed_est(mon, 1.15, 1.15, 0.5, t0=2.0)
+    assert mon.recalibrate_count == 1  # once
