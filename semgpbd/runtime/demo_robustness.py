@@ -406,33 +406,70 @@ def _meets(r: RunResult, severity: str) -> bool:
     return not (r.wrong_actions or 0) and (ok or r.outcome == "degraded")
 
 
+def _aggregate(runs: list[tuple[int, RunResult]], severity: str) -> dict[str, Any]:
+    """One entry from the subjects' runs: the worst figure of each (max error, max false
+    requests, summed missed/wrong actions), the calibration of the first subject that missed
+    its target (else the first), and every subject's own entry under ``subjects``."""
+    dicts = []
+    for sd, r in runs:
+        d = r.to_dict()
+        d["seed"] = sd
+        d["meets_target"] = _meets(r, "typical" if severity == "none" else severity)
+        dicts.append(d)
+    if len(dicts) == 1:
+        return dicts[0]
+    worst = next((d for d in dicts if not d["meets_target"]), dicts[0])
+
+    def pick(key, how):
+        vals = [d[key] for d in dicts if d[key] is not None]
+        return how(vals) if vals else None
+    out = dict(worst)
+    out.update(cc_mae=pick("cc_mae", max), false_requests_per_min=pick("false_requests_per_min", max),
+               missed_actions=pick("missed_actions", sum), wrong_actions=pick("wrong_actions", sum),
+               degraded_s=pick("degraded_s", max), recalibrate_events=pick("recalibrate_events", sum),
+               meets_target=all(d["meets_target"] for d in dicts),
+               outcomes=[d["outcome"] for d in dicts], subjects=dicts)
+    out.pop("seed", None)
+    return out
+
+
 def run_robustness(cfg: Config, *, seed: int | None = None, conditions: list[str] | None = None,
                    severities: tuple[str, ...] = SEVERITIES, guiding_s: float = 60.0,
-                   mitigations: bool = True,
+                   mitigations: bool = True, subjects: int = 1,
                    progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """The battery; returns the JSON document (``conditions.<name>.<severity>.{...}``)."""
+    """The battery; returns the JSON document (``conditions.<name>.<severity>.{...}``).
+
+    ``subjects`` > 1 runs seeds ``seed .. seed + subjects - 1`` and reports the worst figures
+    (see :func:`_aggregate`), each subject's under ``subjects``.
+    """
     say = progress or (lambda _m: None)
     seed = int(cfg.get("session.seed") if seed is None else seed)
+    if isinstance(subjects, bool) or not isinstance(subjects, int) or not 1 <= subjects <= 100:
+        raise ValueError(f"subjects must be an integer in [1, 100], got {subjects!r}")
+    seeds = [seed + i for i in range(subjects)]
     conds = [condition(n) for n in conditions] if conditions else list(_conditions())
     kind, backend, opts = cfg.device("emg")
     fs = float(opts.get("sample_rate", 1000.0)) if backend == "sim" else 1000.0
-    none_result: RunResult | None = None
-    doc: dict[str, Any] = {"demo": "robustness", "seed": seed, "sample_rate": fs,
+    none_results: dict[int, RunResult] = {}
+    doc: dict[str, Any] = {"demo": "robustness", "seed": seed, "subjects": subjects, "sample_rate": fs,
                            "mitigations": mitigations, "guiding_s": guiding_s, "targets": TARGETS,
                            "conditions": {}}
     for cond in conds:
         per: dict[str, Any] = {}
         for sev in severities:
-            if sev == "none" and none_result is not None:
-                r = none_result  # the clean armband: one run serves every condition
-            else:
-                say(f"{cond.name} / {sev}: calibration, programming, guiding, CC staircase")
-                r = run_condition(cond, sev, cfg=cfg, seed=seed, fs=fs, guiding_s=guiding_s,
-                                  mitigations=mitigations)
-                if sev == "none":
-                    none_result = r
-            d = r.to_dict()
-            d["meets_target"] = _meets(r, "typical" if sev == "none" else sev)
+            runs = []
+            for sd in seeds:
+                if sev == "none" and sd in none_results:
+                    r = none_results[sd]  # the clean armband: one run serves every condition
+                else:
+                    who = f" (subject {sd})" if subjects > 1 else ""
+                    say(f"{cond.name} / {sev}{who}: calibration, programming, guiding, CC staircase")
+                    r = run_condition(cond, sev, cfg=cfg, seed=sd, fs=fs, guiding_s=guiding_s,
+                                      mitigations=mitigations)
+                    if sev == "none":
+                        none_results[sd] = r
+                runs.append((sd, r))
+            d = _aggregate(runs, sev)
             d["options"] = _jsonable(cond.session_options(sev))
             per[sev] = d
             say(f"  {cond.name} / {sev}: {_line(d)}")
@@ -515,7 +552,8 @@ def cli_robustness(args, cfg: Config, out: Path, say: Callable[[str], None], emi
             raise SemgpbdError(f"--conditions: unknown condition(s) {', '.join(bad) or '(none given)'}; "
                              f"known: {', '.join(known)}")
     started = _time.monotonic()  # wall time of the run, for the report only
-    doc = run_robustness(cfg, seed=getattr(args, "seed", None), conditions=names,
+    subjects = getattr(args, "subjects", None) or 1
+    doc = run_robustness(cfg, seed=getattr(args, "seed", None), conditions=names, subjects=int(subjects),
                          mitigations=not getattr(args, "no_mitigations", False), progress=say)
     doc["wall_s"] = round(_time.monotonic() - started, 1)
     png = plot_robustness(doc, Path(out) / "robustness.png")
@@ -523,7 +561,9 @@ def cli_robustness(args, cfg: Config, out: Path, say: Callable[[str], None], emi
     doc["json"] = str(write_json_atomic(Path(out) / "robustness.json", doc).resolve())
 
     def human() -> None:
-        print(f"sEMG robustness battery (seed {doc['seed']}, mitigations "
+        who = f"seeds {doc['seed']}..{doc['seed'] + doc['subjects'] - 1}, worst figures" \
+            if doc["subjects"] > 1 else f"seed {doc['seed']}"
+        print(f"sEMG robustness battery ({who}, mitigations "
               f"{'on' if doc['mitigations'] else 'off'}, {doc['wall_s']:.0f} s)")
         print(f"  {'condition':<12} {'severity':<8} {'calibration':<18} {'cc_mae':>7} {'false/min':>9} "
               f"{'missed':>6} {'wrong':>5}  outcome   target")

@@ -96,3 +96,23 @@ def test_a_severe_bump_is_reported_and_the_monitor_is_what_reports_it():
     assert "recalibrate" in kinds
     typical = run_condition(condition("bump"), "typical", cfg=cfg, seed=0, guiding_s=4.0)
     assert typical.outcome == "ok" and typical.recalibrate_events == 0
+
+
+def test_several_subjects_report_the_worst_figures():
+    from semgpbd.runtime.demo_robustness import RunResult, _aggregate
+
+    acc = {"status": "accepted", "grade": "good"}
+    good = RunResult(calibration=acc, cc_mae=0.03, false_requests_per_min=0.0, missed_actions=0,
+                     wrong_actions=0)
+    bad = RunResult(calibration={"status": "accepted", "grade": "usable"}, cc_mae=0.14,
+                    false_requests_per_min=2.0, missed_actions=1, wrong_actions=1)
+    refused = RunResult(calibration={"status": "refused", "grade": "refused", "reason": "x"})
+    d = _aggregate([(0, good), (1, bad), (2, refused)], "typical")
+    assert d["cc_mae"] == 0.14 and d["false_requests_per_min"] == 2.0
+    assert d["missed_actions"] == 1 and d["wrong_actions"] == 1
+    assert d["meets_target"] is False and d["calibration"]["grade"] == "usable"  # the first that missed
+    assert d["outcomes"] == ["ok", "ok", "refused"] and [s["seed"] for s in d["subjects"]] == [0, 1, 2]
+    one = _aggregate([(5, good)], "typical")
+    assert one["meets_target"] is True and "subjects" not in one
+    with pytest.raises(ValueError, match="subjects"):
+        run_robustness(default_config(), subjects=0)
