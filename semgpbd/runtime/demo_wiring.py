@@ -131,6 +131,8 @@ def _teach(cfg: Config, spec: SubjectSpec, cal, out: Path, feedback: bool):
         devices, clock = open_session_devices(
             cfg, ["emg", "vibrotactile", "arm", "gripper", "teleop"], stack=stack,
             overrides={"emg": _emg_options(spec)})
+        grip = _grip(cfg)
+        check_gripper(grip, getattr(devices["gripper"], "limits", None), what="teach")  # before it moves
         scene = devices["arm"].world.scene
         journal = stack.enter_context(SessionJournal(out / "teach.journal", meta={
             "kind": "teach", "task": "wiring", "subject": spec.index, "seed": spec.seed,
@@ -143,7 +145,6 @@ def _teach(cfg: Config, spec: SubjectSpec, cal, out: Path, feedback: bool):
             options={"traits": spec.traits})
         if operator is None:
             raise SemgpbdError("the wiring demo needs the simulation plugin's virtual operator")
-        grip = _grip(cfg)
         devices["gripper"].move(grip.open_width_m, grip.speed_m_s)
         res = run_teach(arm=devices["arm"], emg=devices["emg"], session=session, clock=clock,
                         gains=ControlGains.from_config(cfg.section("control")), gripper=devices["gripper"],

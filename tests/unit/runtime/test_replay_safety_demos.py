@@ -114,3 +114,16 @@ def test_wiring_demo_refuses_gripper_settings_the_gripper_cannot_do(tmp_path, ap
     assert approaches == []
     assert row["success"] is False and "gripper speed" in row["refused"]
     assert not (tmp_path / "replay1.journal").exists()
+
+
+def test_wiring_demo_teach_refuses_gripper_settings_before_anything_moves(tmp_path):
+    """The demo's teach opens the gripper with the [replay] settings first: a finger speed the
+    sim WSG 50 cannot do is a PreflightError before the journal or any motion (was a
+    ValueError from gripper.move after the teach journal was opened)."""
+    import semgpbd.runtime.demo_wiring as dw
+
+    cfg = _wiring_cfg().with_overrides({"replay": {"speed_m_s": 0.002}})
+    spec = dw.subject_specs(1, 7)[0]
+    with pytest.raises(PreflightError, match="teach refused before moving: gripper speed"):
+        dw._teach(cfg, spec, SimpleNamespace(sample_rate=1000.0), tmp_path, True)
+    assert not (tmp_path / "teach.journal").exists()
