@@ -45,6 +45,7 @@ and reports the events.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -154,9 +155,16 @@ class QualityMonitor:
         self.full_scale_v = None if full_scale_v is None else float(full_scale_v)
         self._win = max(4, int(round(self.settings.clip_window_s * fs)))
         self._buf = np.zeros((0, calibration.channels))
+        self._rail: deque[tuple[int, np.ndarray]] = deque()
+        self._step: np.ndarray | None = None
+        self._since_step = 0
+        self._rail_n = 0
+        self._rail_sum = np.zeros(calibration.channels, dtype=np.int64)
         self._bad_until = -math.inf
         self._degraded = False
-        self._active_bad: list[tuple[float, float]] = []  # (t, seconds) of unexplained activity
+        # (t, seconds) of unexplained strong activity within the window, and their sum
+        self._active_bad: deque[tuple[float, float]] = deque()
+        self._active_bad_s = 0.0
         self.degraded_s = 0.0
         self.recalibrate_count = 0
         self._recal_pending = False
@@ -170,21 +178,35 @@ class QualityMonitor:
 
     # ----------------------------------------------------------------------------------------
     def _clipped(self, raw: np.ndarray) -> list[int]:
+        if self.full_scale_v is not None:
+            # known range: per-chunk counts at the rail, summed over the window
+            hits = np.count_nonzero(np.abs(raw) >= 0.999 * self.full_scale_v, axis=0)
+            self._rail.append((raw.shape[0], hits))
+            self._rail_n += raw.shape[0]
+            self._rail_sum = self._rail_sum + hits
+            while self._rail_n - self._rail[0][0] >= self._win:
+                n0, h0 = self._rail.popleft()
+                self._rail_n -= n0
+                self._rail_sum = self._rail_sum - h0
+            if self._rail_n < self._win // 2 or not self._rail_sum.any():
+                return []
+            lim = max(3, self.settings.clip_fraction * self._rail_n)
+            return [int(c) for c in np.flatnonzero(self._rail_sum >= lim)]
         buf = np.concatenate((self._buf, np.abs(raw)), axis=0)
         self._buf = buf[-self._win:]
         b = self._buf
         if b.shape[0] < self._win // 2:
             return []
-        if self.full_scale_v is not None:
-            at = np.count_nonzero(b >= 0.999 * self.full_scale_v, axis=0)
-        else:
-            # unknown range: samples pile up at a clipped channel's running extreme. A coarse
-            # ADC repeats its extreme code too, so only an extreme far above the smallest
-            # step counts (32 codes: 5 bits of signal)
-            peak = b.max(axis=0)
+        # unknown range: samples pile up at a clipped channel's running extreme. A coarse ADC
+        # repeats its extreme code too, so only an extreme far above the smallest step counts
+        # (32 codes: 5 bits of signal)
+        peak = b.max(axis=0)
+        self._since_step += raw.shape[0]
+        if self._step is None or self._since_step >= self._win:  # the code step, once a window
             d = np.abs(np.diff(b, axis=0))
-            step = np.where(d > 0, d, np.inf).min(axis=0)
-            at = np.count_nonzero(b >= 0.999 * peak, axis=0) * (peak >= 32.0 * step)
+            self._step = np.where(d > 0, d, np.inf).min(axis=0)
+            self._since_step = 0
+        at = np.count_nonzero(b >= 0.999 * peak, axis=0) * (peak >= 32.0 * self._step)
         lim = max(3, self.settings.clip_fraction * b.shape[0])
         return [int(c) for c in np.flatnonzero(at >= lim)]
 
@@ -192,12 +214,14 @@ class QualityMonitor:
         s = self.settings
         if not s.rescale_over or estimate is None:
             return None
-        a = np.stack([np.asarray(estimate.a_ext, dtype=float), np.asarray(estimate.a_flex, dtype=float)], 1)
-        if not (a.mean(axis=0) > s.rescale_over).all():  # both, over the chunk (NaN: no)
-            self._rs_n, self._rs_sum = 0, np.zeros(2)
+        se = float(np.add.reduce(np.asarray(estimate.a_ext, dtype=float)))
+        sf = float(np.add.reduce(np.asarray(estimate.a_flex, dtype=float)))
+        if not (se > s.rescale_over * n and sf > s.rescale_over * n):  # both, over the chunk (NaN: no)
+            if self._rs_n:
+                self._rs_n, self._rs_sum = 0, np.zeros(2)
             return None
         self._rs_n += n
-        self._rs_sum += a.sum(axis=0)
+        self._rs_sum += (se, sf)
         if self._rs_n < s.rescale_window_s * self.fs:
             return None
         mean = self._rs_sum / self._rs_n
@@ -246,11 +270,16 @@ class QualityMonitor:
         norm = float(np.linalg.norm(e))
         residual = float(np.linalg.norm(e - self._M @ u) / norm) if norm > 0 else 0.0
         active = not norm < s.min_activity * self._ref  # NaN fails closed: judged
+        bad = self._active_bad
         if active and not residual <= s.max_residual:  # NaN fails closed
-            self._active_bad.append((t_end, dt))
-        self._active_bad = [(ti, d) for ti, d in self._active_bad if ti > t_end - s.shift_window_s]
+            bad.append((t_end, dt))
+            self._active_bad_s += dt
+        while bad and not bad[0][0] > t_end - s.shift_window_s:
+            self._active_bad_s -= bad.popleft()[1]
+        if not bad:
+            self._active_bad_s = 0.0  # no drift of the running sum
         recal = False
-        if sum(d for _, d in self._active_bad) >= s.shift_after_s and not self._recal_pending:
+        if self._active_bad_s >= s.shift_after_s - 1e-9 and not self._recal_pending:
             self._recal_pending = recal = True
             self.recalibrate_count += 1
             events.append({"t": t_end, "kind": "recalibrate",
