@@ -553,6 +553,8 @@ def cli_robustness(args, cfg: Config, out: Path, say: Callable[[str], None], emi
                              f"known: {', '.join(known)}")
     started = _time.monotonic()  # wall time of the run, for the report only
     subjects = getattr(args, "subjects", None) or 1
+    if not 1 <= int(subjects) <= 100:
+        raise SemgpbdError(f"--subjects: the robustness battery runs 1 to 100 subjects, got {subjects}")
     doc = run_robustness(cfg, seed=getattr(args, "seed", None), conditions=names, subjects=int(subjects),
                          mitigations=not getattr(args, "no_mitigations", False), progress=say)
     doc["wall_s"] = round(_time.monotonic() - started, 1)

@@ -77,8 +77,12 @@ def test_cli_refuses_an_unknown_condition(capsys):
     from semgpbd.cli import main
 
     rc = main(["demo", "robustness", "--conditions", "mains,lightning", "--out", "/tmp/unused-robustness"])
-    assert rc != 0
+    assert rc == 2
     assert "lightning" in capsys.readouterr().err
+    rc = main(["demo", "robustness", "--subjects", "500", "--out", "/tmp/unused-robustness"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "--subjects" in err and "Traceback" not in err
 
 
 def test_a_severe_bump_is_reported_and_the_monitor_is_what_reports_it():
