@@ -164,7 +164,7 @@ def session_script(seed: int, *, guiding_s: float = 60.0, stiff_cc: float = 0.9,
     (closure 0.3-0.8) and the co-activation of holding a moving arm (0-0.3) wander smoothly,
     seeded.
     """
-    from semgpbd_sim.subject import SubjectScript, Target
+    from semgpbd_sim.subject import Target
 
     targets: list[Target] = []
     t = 0.0
