@@ -229,7 +229,17 @@ class RunResult:
         return {"cc_mae": self.cc_mae, "false_requests_per_min": self.false_requests_per_min,
                 "missed_actions": self.missed_actions, "wrong_actions": self.wrong_actions,
                 "calibration": self.calibration, "outcome": self.outcome, "degraded": self.degraded,
-                "degraded_s": self.degraded_s, "recalibrate_events": self.recalibrate_events}
+                "degraded_s": self.degraded_s, "recalibrate_events": self.recalibrate_events,
+                "monitor_events": self.monitor_events(), "cc_per_hold": self.holds}
+
+    def monitor_events(self) -> dict[str, int]:
+        """How many events of each kind the quality monitor raised (signal_degraded, recalibrate,
+        rescaled, ...)."""
+        out: dict[str, int] = {}
+        for e in self.events:
+            if "from" not in e:  # FSM events carry from/to states; the monitor's do not
+                out[e["kind"]] = out.get(e["kind"], 0) + 1
+        return out
 
 
 def _grade(cal: Calibration) -> str:

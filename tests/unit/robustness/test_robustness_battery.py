@@ -98,6 +98,8 @@ def test_a_severe_bump_is_reported_and_the_monitor_is_what_reports_it():
     assert on.wrong_actions == 0
     kinds = [e["kind"] for e in on.events]
     assert "recalibrate" in kinds
+    assert on.to_dict()["monitor_events"].get("recalibrate", 0) == on.recalibrate_events
+    assert len(on.to_dict()["cc_per_hold"]) == 10
     typical = run_condition(condition("bump"), "typical", cfg=cfg, seed=0, guiding_s=4.0)
     assert typical.outcome == "ok" and typical.recalibrate_events == 0
 
