@@ -57,6 +57,7 @@ class ComplianceTraits:
     cc_rate: float = 4.0              # how fast the drive can change (1/s)
     feedback_gain: float = 1.5        # integral correction (1/s per unit of γ error)
     relaxed_gamma: float = 0.12       # "relaxed" as read from the vibration
+    stiff_gamma: float = 0.75         # "stiff" as read from the vibration: its hold counts from then
     hold_s: float = 0.7               # picking / inserting at W1, W2, W3, W6
     guess_relax_s: float = 0.6        # without feedback: how long it waits after relaxing
     max_wait_s: float = 2.0           # it never waits longer than this for the vibration
@@ -205,9 +206,15 @@ class ComplianceOperator:
         else:
             self._guide(st, self._w, v, settle=True)
             if step.kind == "stiffen":
-                # stiffen fully for the pick / insertion, and hold it that long
+                # stiffen fully for the pick / insertion, and hold it that long once the
+                # vibration confirms the stiff level (seed 001's cutaneous feedback; without
+                # feedback, from when its own drive is at the top; never waiting longer than
+                # max_wait_s for the confirmation)
                 self._want = self.traits.max_cc
-                if self._drive >= self.traits.max_cc - 1e-9 and self._ok_since is None:
+                at_top = self._drive >= self.traits.max_cc - 1e-9
+                confirmed = (not self.feedback or self._felt >= self.traits.stiff_gamma
+                             or t - self._step_t0 >= self.traits.max_wait_s)
+                if at_top and confirmed and self._ok_since is None:
                     self._ok_since = t
                 done = self._ok_since is not None and t - self._ok_since >= step.seconds
             elif step.kind == "relax":
