@@ -58,6 +58,15 @@ def _session(cfg: Config):
             "quality": repr(parts.get("quality"))}
 
 
+def _quality(cfg: Config):
+    """The monitor's settings (read whenever the monitor is enabled) and whether the session
+    runs one: [quality] enabled is off by default, so the settings are read from the
+    section itself."""
+    from semgpbd.emg.quality import QualitySettings
+
+    return repr(QualitySettings.from_config(cfg.section("quality"))), _session(cfg)["quality"]
+
+
 def _gains(cfg: Config):
     from semgpbd.control.modes import ControlGains
 
@@ -125,7 +134,7 @@ def _both(*fns: Callable[[Config], Any]) -> Callable[[Config], Any]:
 SECTION_READERS: dict[str, Callable[[Config], Any]] = {
     "emg": _filter, "calibration": _both(_protocol, _cal_settings), "estimator": _cal_settings,
     "programming": _session, "feedback": _session, "control": _gains, "replay": _both(_limits, _gripper),
-    "quality": _session,
+    "quality": _quality,
 }
 # keys outside those sections: key -> (a different valid value, what its reader builds)
 READERS: dict[str, tuple[Any, Callable[[Config], Any]]] = {
