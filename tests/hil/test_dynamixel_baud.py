@@ -22,8 +22,8 @@ def test_a_host_at_the_wrong_baud_gets_no_status(dynamixel_chain, hil_guard):
             hil_guard.call(bus.ping, 1, limit_s=LIMIT)
         hil_guard.call(bus.sync_write_item, "goal_position", {1: 900}, limit_s=LIMIT)  # no status to wait for
         hil_guard.call(bus.sync_write_item, "goal_position", {1: 900}, limit_s=LIMIT)
-    # the sync writes get no status: the emulator's thread may still be reading them
-    wait_for(lambda: dynamixel_chain.baud_mismatches >= 2, what="the sync writes unheard")
+        # the sync writes get no status: the emulator's thread may still be reading them
+        wait_for(lambda: dynamixel_chain.baud_mismatches >= 2, what="the sync writes unheard")
     assert dynamixel_chain.servo(1).get("goal_position") == 512  # nothing it could not hear was done
 
 
